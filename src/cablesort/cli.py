@@ -104,13 +104,23 @@ def _cmd_plan(a: argparse.Namespace) -> None:
 
 
 def _cmd_train(a: argparse.Namespace) -> None:
-    if a.model != "fastseg":
-        raise CableSortError(
-            f"--model: training is implemented for 'fastseg' only, got {a.model!r}"
-        )
-    from cablesort.perception.train import TrainCfg, train_fastseg
+    if a.model == "yolov8-seg":
+        from cablesort.perception.yolo import train_yolo
 
-    log = train_fastseg(a.data, a.out, TrainCfg(steps=a.steps, batch=a.batch, lr=a.lr))
+        best = train_yolo(a.data, a.out, epochs=a.epochs, batch=a.batch, device=a.device)
+        print(f"trained yolov8-seg -> {best}")
+        return
+    import torch
+
+    from cablesort.perception.train import TrainCfg, make_adapter, train_model
+
+    if a.device != "cpu":
+        raise CableSortError(f"--device: only 'cpu' is wired for {a.model}, got {a.device!r}")
+    adapter = make_adapter(a.model)
+    cfg = TrainCfg(
+        steps=a.steps, batch=a.batch, lr=a.lr, threads=a.threads or torch.get_num_threads()
+    )
+    log = train_model(adapter, a.data, a.out, cfg)
     print(f"trained to step {log.get('step')}: {log} -> {a.out}/best.pt, {a.out}/last.pt")
 
 
@@ -268,12 +278,19 @@ def build_parser() -> argparse.ArgumentParser:
     pl.set_defaults(func=_cmd_plan)
 
     tr = sub.add_parser("train", help="train a segmenter on a cablesort dataset (resumable)")
-    tr.add_argument("--model", default="fastseg")
+    tr.add_argument("--model", default="fastseg", choices=["fastseg", "mask2former", "yolov8-seg"])
     tr.add_argument("--data", required=True)
     tr.add_argument("--out", required=True, help="run folder (last.pt, best.pt, log.jsonl)")
-    tr.add_argument("--steps", type=int, default=2000)
+    tr.add_argument(
+        "--steps", type=int, default=2000, help="optimiser steps (fastseg, mask2former)"
+    )
+    tr.add_argument("--epochs", type=int, default=10, help="epochs (yolov8-seg)")
     tr.add_argument("--batch", type=int, default=4)
-    tr.add_argument("--lr", type=float, default=2e-3)
+    tr.add_argument(
+        "--lr", type=float, default=None, help="peak learning rate (default: per model)"
+    )
+    tr.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all)")
+    tr.add_argument("--device", default="cpu", help="cpu (yolov8-seg also takes a CUDA index)")
     tr.set_defaults(func=_cmd_train)
 
     sg = sub.add_parser("segment", help="instance masks for any images")

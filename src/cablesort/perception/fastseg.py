@@ -1,11 +1,13 @@
 """``fastseg``: a small CPU-first instance segmenter of our own design.
 
-A U-Net-style encoder–decoder (well-kept torch layers only) runs at half resolution and predicts,
-per pixel, a cable/background logit and a 6-D instance embedding. Training pulls each cable's
-embeddings to their mean and pushes the means of different cables apart (the discriminative loss
-of De Brabandere et al., 2017); inference thresholds the foreground and groups embeddings around
-greedily chosen seeds, so the number of instances is not fixed. Output masks are upsampled to the
-input size.
+A U-Net-style encoder–decoder (well-kept torch layers only) runs at half the input resolution and
+predicts a 6-D instance embedding per pixel; a light full-resolution branch joins the decoder's
+last features to predict the cable/background logit at the input resolution (cables are only
+5–11 px wide at 640×480, and a half-resolution mask upsampled fattened them by 1–2 px a side).
+Training pulls each cable's embeddings to their mean and pushes the means of different cables
+apart (the discriminative loss of De Brabandere et al., 2017); inference thresholds the
+foreground, groups embeddings around greedily chosen seeds (so the number of instances is not
+fixed), assigns every foreground pixel to its nearest group centre and merges fragments.
 """
 
 from __future__ import annotations
@@ -23,7 +25,14 @@ from cablesort.errors import SpecError
 from cablesort.perception.instance import Instance
 from cablesort.perception.segmenter import PostFilterCfg, postfilter, register
 
-__all__ = ["FastSegCfg", "FastSegNet", "FastSeg", "discriminative_loss", "DEFAULT_CHECKPOINT"]
+__all__ = [
+    "FastSegCfg",
+    "FastSegNet",
+    "FastSeg",
+    "discriminative_loss",
+    "instances_from_outputs",
+    "DEFAULT_CHECKPOINT",
+]
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[3] / "models" / "fastseg.pt"
 
@@ -33,22 +42,29 @@ class FastSegCfg:
     """Architecture and inference settings.
 
     Attributes:
-        width: Network input width, px (height follows the image aspect, multiple of 16).
-        channels: Encoder channels per level.
+        width: Network input width, px (height follows the image aspect, multiple of 32); the
+            embedding is predicted at half of it, the foreground at all of it.
+        channels: Encoder channels per level (the first level runs at half resolution).
+        full_channels: Channels of the full-resolution foreground branch.
         embed_dim: Instance embedding size.
         delta_v: Pull margin of the embedding loss (and the grouping radius at inference).
         delta_d: Push margin between instance means.
         fg_threshold: Foreground probability threshold.
-        min_pixels: Smallest group (at network resolution) kept as an instance.
+        min_pixels: Smallest group (at embedding resolution) kept as an instance.
+        merge_dist: Group centres closer than this (embedding units) are one instance.
+        min_piece: Connected pieces smaller than this (px, full resolution) join a neighbour.
     """
 
-    width: int = 320
+    width: int = 640
     channels: tuple[int, ...] = (16, 32, 64, 96)
+    full_channels: int = 8
     embed_dim: int = 6
     delta_v: float = 0.5
     delta_d: float = 2.0
     fg_threshold: float = 0.5
     min_pixels: int = 15
+    merge_dist: float = 1.5
+    min_piece: int = 40
     post: PostFilterCfg = field(default_factory=lambda: PostFilterCfg(min_score=0.5, min_area=60))
 
 
@@ -66,16 +82,27 @@ def _block(cin: int, cout: int) -> nn.Sequential:
 
 
 class FastSegNet(nn.Module):
-    """Encoder–decoder: (B, 3, H, W) → (B, 1 + embed_dim, H, W)."""
+    """(B, 3, H, W) → foreground logits (B, H, W) and embeddings (B, D, H/2, W/2)."""
 
     def __init__(self, cfg: FastSegCfg) -> None:
         super().__init__()
-        ch = cfg.channels
+        ch, fc = cfg.channels, cfg.full_channels
         self.enc = nn.ModuleList([_block(3 if i == 0 else ch[i - 1], c) for i, c in enumerate(ch)])
         self.up = nn.ModuleList([_block(ch[i + 1] + ch[i], ch[i]) for i in range(len(ch) - 1)])
-        self.head = nn.Conv2d(ch[0], 1 + cfg.embed_dim, 1)
+        self.emb = nn.Conv2d(ch[0], cfg.embed_dim, 1)
+        self.full = nn.Sequential(
+            nn.Conv2d(3, fc, 3, padding=1, bias=False), nn.GroupNorm(4, fc), nn.ReLU(inplace=True)
+        )
+        self.squeeze = nn.Conv2d(ch[0], fc, 1)  # before upsampling: full-res convs stay cheap
+        self.fg = nn.Sequential(
+            nn.Conv2d(2 * fc, fc, 3, padding=1, bias=False),
+            nn.GroupNorm(4, fc),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(fc, 1, 1),
+        )
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, img: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        x = F.avg_pool2d(img, 2)
         skips = []
         for i, blk in enumerate(self.enc):
             x = blk(x if i == 0 else F.max_pool2d(x, 2))
@@ -83,7 +110,11 @@ class FastSegNet(nn.Module):
         for i in reversed(range(len(self.up))):
             x = F.interpolate(x, size=skips[i].shape[-2:], mode="bilinear", align_corners=False)
             x = self.up[i](torch.cat([x, skips[i]], dim=1))
-        return self.head(x)
+        up = F.interpolate(
+            self.squeeze(x), size=img.shape[-2:], mode="bilinear", align_corners=False
+        )
+        fg = self.fg(torch.cat([up, self.full(img)], dim=1))[:, 0]
+        return fg, self.emb(x)
 
 
 def discriminative_loss(
@@ -116,9 +147,9 @@ def discriminative_loss(
 
 
 def net_size(h: int, w: int, width: int) -> tuple[int, int]:
-    """Network input (height, width) for an image of (h, w): width px wide, multiples of 16."""
-    nw = int(round(width / 16)) * 16
-    nh = max(16, int(round(h * nw / w / 16)) * 16)
+    """Network input (height, width) for an image of (h, w): width px wide, multiples of 32."""
+    nw = max(32, int(round(width / 32)) * 32)
+    nh = max(32, int(round(h * nw / w / 32)) * 32)
     return nh, nw
 
 
@@ -216,37 +247,93 @@ class FastSeg:
         return {"model": self.net.state_dict(), "cfg": asdict(self.cfg), "meta": meta}
 
     @torch.no_grad()
-    def predict(self, rgb: np.ndarray) -> list[Instance]:
-        """Instances of an (H, W, 3) uint8 RGB image."""
-        import cv2
-
+    def raw(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Network outputs of an (H, W, 3) uint8 image: foreground probability (H, W) and
+        embeddings (D, h, w) at half the network resolution."""
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise SpecError("image", f"expected (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+        import cv2
+
         h, w = rgb.shape[:2]
-        size = net_size(h, w, self.cfg.width)
-        out = self.net(to_tensor(rgb, size))[0].numpy()
-        fg = 1 / (1 + np.exp(-out[0]))
-        centres = [out[1:, m].mean(axis=1) for m in group_embeddings(fg, out[1:], self.cfg)]
-        if not centres:
-            return []
-        # thin cables: threshold and assign at full resolution from bilinearly upsampled outputs
-        up = cv2.resize(out.transpose(1, 2, 0), (w, h), interpolation=cv2.INTER_LINEAR)
-        fg_full = 1 / (1 + np.exp(-up[..., 0]))
-        on = fg_full > self.cfg.fg_threshold
-        emb = up[on][:, 1:]  # (n, D)
-        C = np.stack(centres)
-        d = np.linalg.norm(emb[:, None, :] - C[None, :, :], axis=2)
-        near = d.argmin(axis=1)
-        insts = []
-        rows, cols = np.nonzero(on)
-        for k in range(len(C)):
-            sel = near == k
-            if sel.sum() == 0:
+        fg, emb = self.net(to_tensor(rgb, net_size(h, w, self.cfg.width)))
+        fg = fg[0].numpy()
+        if fg.shape != (h, w):
+            fg = cv2.resize(fg, (w, h), interpolation=cv2.INTER_LINEAR)
+        return 1 / (1 + np.exp(-fg)), emb[0].numpy()
+
+    def predict(self, rgb: np.ndarray) -> list[Instance]:
+        """Instances of an (H, W, 3) uint8 RGB image of any size."""
+        fg, emb = self.raw(rgb)
+        return instances_from_outputs(fg, emb, self.cfg)
+
+
+def merge_centres(C: np.ndarray, n: np.ndarray, dist: float) -> np.ndarray:
+    """Merge group centres closer than ``dist`` (single linkage), count-weighted.
+
+    Args:
+        C: (K, D) centres. n: (K,) pixel counts.
+
+    Returns:
+        (K', D) merged centres.
+    """
+    from scipy.cluster.hierarchy import fcluster, linkage
+
+    if len(C) < 2:
+        return C
+    lab = fcluster(linkage(C, "single"), dist, criterion="distance")
+    return np.stack([np.average(C[lab == k], axis=0, weights=n[lab == k]) for k in np.unique(lab)])
+
+
+def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> list[Instance]:
+    """Instances from foreground probabilities (H, W) and embeddings (D, h, w).
+
+    Groups are found at the embedding resolution, centres closer than ``cfg.merge_dist`` are
+    merged, every full-resolution foreground pixel joins its nearest centre, and connected pieces
+    smaller than ``cfg.min_piece`` px join the instance they touch most (or are dropped).
+    """
+    import cv2
+
+    h, w = fg.shape
+    fg_lo = cv2.resize(fg, (emb.shape[2], emb.shape[1]), interpolation=cv2.INTER_AREA)
+    groups = group_embeddings(fg_lo, emb, cfg)
+    if not groups:
+        return []
+    C = np.stack([emb[:, m].mean(axis=1) for m in groups])
+    C = merge_centres(C, np.array([m.sum() for m in groups], float), cfg.merge_dist)
+    on = fg > cfg.fg_threshold
+    up = cv2.resize(np.ascontiguousarray(emb.transpose(1, 2, 0)), (w, h), cv2.INTER_LINEAR)
+    up = up.reshape(h, w, -1)
+    E = up[on]  # (n, D)
+    lab = np.zeros((h, w), np.int32)
+    lab[on] = 1 + np.linalg.norm(E[:, None, :] - C[None], axis=2).argmin(axis=1)
+    lab = _absorb_small_pieces(lab, len(C), cfg.min_piece)
+    insts = []
+    for k in range(1, len(C) + 1):
+        m = lab == k
+        if m.any():
+            insts.append(Instance(m, float(fg[m].mean())))
+    return postfilter(insts, cfg.post)
+
+
+def _absorb_small_pieces(lab: np.ndarray, k: int, min_piece: int) -> np.ndarray:
+    """Reassign connected pieces under ``min_piece`` px to the label they border most."""
+    import cv2
+
+    out = lab.copy()
+    kernel = np.ones((3, 3), np.uint8)
+    for i in range(1, k + 1):
+        n, cc, stats, _ = cv2.connectedComponentsWithStats((lab == i).astype(np.uint8), 8)
+        for c in range(1, n):
+            if stats[c, cv2.CC_STAT_AREA] >= min_piece:
                 continue
-            m = np.zeros((h, w), bool)
-            m[rows[sel], cols[sel]] = True
-            insts.append(Instance(m, float(fg_full[m].mean())))
-        return postfilter(insts, self.cfg.post)
+            x, y, bw, bh = stats[c, :4]
+            y0, y1, x0, x1 = max(y - 1, 0), y + bh + 1, max(x - 1, 0), x + bw + 1
+            piece = cc[y0:y1, x0:x1] == c
+            ring = cv2.dilate(piece.astype(np.uint8), kernel).astype(bool) & ~piece
+            nb = out[y0:y1, x0:x1][ring]
+            nb = nb[(nb > 0) & (nb != i)]
+            out[y0:y1, x0:x1][piece] = np.bincount(nb).argmax() if len(nb) else 0
+    return out
 
 
 @register("fastseg")

@@ -78,7 +78,12 @@ def _load_builtin() -> None:
     import contextlib
     import importlib
 
-    for mod in ("cablesort.perception.fastseg",):  # needs torch
+    for mod in (  # need torch (and transformers / ultralytics when used)
+        "cablesort.perception.fastseg",
+        "cablesort.perception.mask2former",
+        "cablesort.perception.yolo",
+        "cablesort.perception.classical",
+    ):
         # an optional dependency (torch) missing: the model is simply not offered
         with contextlib.suppress(ImportError):
             importlib.import_module(mod)

@@ -1,5 +1,9 @@
 """``cablesort train``: train a segmenter on a cablesort COCO dataset (resumable).
 
+One loop serves every torch model: a model plugs in through a small adapter
+(:class:`TrainAdapter`: batch loss, an eval-mode segmenter, a checkpoint dict). ``yolov8-seg``
+trains with ultralytics' own trainer instead (see :mod:`cablesort.perception.yolo`).
+
 Reads ``DIR/annotations.json`` + ``DIR/images/``; holds out the last ``val_frac`` of the images
 for periodic validation (InstmIoU on the held-out set). Augmentation: colour jitter, blur, noise,
 flips. Every ``ckpt_every`` steps, ``RUN/last.pt`` (weights, optimiser, step, config, dataset seed
@@ -14,7 +18,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import cv2
 import numpy as np
@@ -32,7 +36,14 @@ from cablesort.perception.fastseg import (
 from cablesort.perception.instance import instances_from_coco
 from cablesort.perception.metrics import aggregate, score_image
 
-__all__ = ["TrainCfg", "load_coco_dir", "train_fastseg"]
+__all__ = [
+    "TrainCfg",
+    "TrainAdapter",
+    "load_coco_dir",
+    "make_adapter",
+    "train_model",
+    "train_fastseg",
+]
 
 
 @dataclass(frozen=True)
@@ -48,6 +59,8 @@ class TrainCfg:
         ckpt_every: Write ``last.pt`` every N steps.
         seed: Seed of shuffling and augmentation.
         threads: Torch CPU threads.
+        crop: Train on random square crops of this size (px at network resolution; 0 = whole
+            images). Crops make steps ~3x cheaper; the network is fully convolutional.
     """
 
     steps: int = 2000
@@ -58,6 +71,7 @@ class TrainCfg:
     ckpt_every: int = 50
     seed: int = 0
     threads: int = 2
+    crop: int = 320
 
 
 def load_coco_dir(data: str | Path) -> list[tuple[Path, list[dict[str, Any]], int]]:
@@ -93,22 +107,51 @@ def _label_image(anns: list[dict[str, Any]], shape: tuple[int, int]) -> np.ndarr
     return lab
 
 
-def _batch(items, cfg: FastSegCfg, rng: np.random.Generator):
-    xs, ys = [], []
+def _batch(items, cfg: FastSegCfg, rng: np.random.Generator, crop: int = 0):
+    """Images (B, 3, h, w), full-resolution labels (B, h, w), half-resolution labels."""
+    xs, ys, hs = [], [], []
     for path, anns, _ in items:
         rgb = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1]
-        lab = _label_image(anns, rgb.shape[:2])
+        lab = _label_image(anns, rgb.shape[:2]).astype(np.int32)
         rgb, lab = _augment(rgb, lab, rng)
         size = net_size(*rgb.shape[:2], cfg.width)
-        xs.append(to_tensor(rgb, size)[0])
-        ys.append(
-            torch.from_numpy(
-                cv2.resize(
-                    lab.astype(np.int32), (size[1], size[0]), interpolation=cv2.INTER_NEAREST
-                ).astype(np.int64)
-            )
+        if size != rgb.shape[:2]:
+            rgb = cv2.resize(rgb, (size[1], size[0]), interpolation=cv2.INTER_AREA)
+            lab = cv2.resize(lab, (size[1], size[0]), interpolation=cv2.INTER_NEAREST)
+        if crop:
+            ch, cw = min(crop, size[0]) // 32 * 32, min(crop, size[1]) // 32 * 32
+            y0 = int(rng.integers(0, size[0] - ch + 1))
+            x0 = int(rng.integers(0, size[1] - cw + 1))
+            rgb, lab = rgb[y0 : y0 + ch, x0 : x0 + cw], lab[y0 : y0 + ch, x0 : x0 + cw]
+        xs.append(to_tensor(np.ascontiguousarray(rgb), rgb.shape[:2])[0])
+        ys.append(torch.from_numpy(lab.astype(np.int64)))
+        half = cv2.resize(
+            lab, (lab.shape[1] // 2, lab.shape[0] // 2), interpolation=cv2.INTER_NEAREST
         )
-    return torch.stack(xs), torch.stack(ys)
+        hs.append(torch.from_numpy(half.astype(np.int64)))
+    return torch.stack(xs), torch.stack(ys), torch.stack(hs)
+
+
+def fastseg_loss(
+    fg_logit: torch.Tensor,
+    emb: torch.Tensor,
+    y: torch.Tensor,
+    y_half: torch.Tensor,
+    cfg: FastSegCfg,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(total, foreground, embedding) losses of a batch.
+
+    Foreground: binary cross-entropy + soft Dice at full resolution (Dice keeps thin cables from
+    being traded for background). Embedding: the discriminative loss at half resolution.
+    """
+    fg = (y > 0).float()
+    p = torch.sigmoid(fg_logit)
+    dice = 1 - (2 * (p * fg).sum((1, 2)) + 1) / (p.sum((1, 2)) + fg.sum((1, 2)) + 1)
+    fl = torch.nn.functional.binary_cross_entropy_with_logits(fg_logit, fg) + dice.mean()
+    disc = sum(
+        discriminative_loss(emb[b], y_half[b], cfg.delta_v, cfg.delta_d) for b in range(len(y))
+    ) / len(y)
+    return fl + disc, fl, disc
 
 
 def _save(path: Path, obj: dict[str, Any]) -> None:
@@ -128,6 +171,66 @@ def evaluate(seg: FastSeg, items) -> float:
     return aggregate(scores).inst_miou
 
 
+class TrainAdapter(Protocol):
+    """What the training loop needs of a model."""
+
+    net: torch.nn.Module
+    default_lr: float
+
+    def loss(
+        self, items: list, rng: np.random.Generator, cfg: TrainCfg
+    ) -> tuple[torch.Tensor, dict[str, float]]:
+        """Loss of a batch of (path, anns, id) items, and its parts for the log."""
+        ...
+
+    def segmenter(self) -> Any:
+        """An eval-mode segmenter around the current weights."""
+        ...
+
+    def checkpoint(self, meta: dict[str, Any]) -> dict[str, Any]:
+        """A checkpoint dict its ``from_checkpoint`` loads."""
+        ...
+
+
+class FastSegAdapter:
+    """fastseg in the training loop."""
+
+    default_lr = 2e-3
+
+    def __init__(self, mcfg: FastSegCfg | None = None) -> None:
+        self.cfg = mcfg or FastSegCfg()
+        self.net = FastSegNet(self.cfg)
+
+    def loss(self, items, rng, cfg):
+        x, y, y_half = _batch(items, self.cfg, rng, cfg.crop)
+        fg_logit, emb = self.net(x)
+        loss, fl, disc = fastseg_loss(fg_logit, emb, y, y_half, self.cfg)
+        return loss, {"fg": float(fl.item()), "disc": float(disc.item())}
+
+    def segmenter(self):
+        return FastSeg(self.net, self.cfg)
+
+    def checkpoint(self, meta):
+        return FastSeg(self.net, self.cfg).state(meta)
+
+
+def make_adapter(model: str, model_cfg: Any = None) -> TrainAdapter:
+    """The training adapter of a model name.
+
+    Raises:
+        SpecError: a model this loop cannot train.
+    """
+    if model == "fastseg":
+        return FastSegAdapter(model_cfg)
+    if model == "mask2former":
+        from cablesort.perception.mask2former import Mask2FormerAdapter
+
+        return Mask2FormerAdapter(model_cfg)
+    raise SpecError(
+        "--model", f"cannot train {model!r} here; trainable: fastseg, mask2former, yolov8-seg"
+    )
+
+
 def train_fastseg(
     data: str | Path,
     run: str | Path,
@@ -136,8 +239,18 @@ def train_fastseg(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Train (or resume) fastseg; returns the final log entry."""
+    return train_model(FastSegAdapter(model_cfg), data, run, cfg, progress)
+
+
+def train_model(
+    adapter: TrainAdapter,
+    data: str | Path,
+    run: str | Path,
+    cfg: TrainCfg | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Train (or resume from ``RUN/last.pt``) any adapter's model; returns the last log entry."""
     cfg = cfg or TrainCfg()
-    mcfg = model_cfg or FastSegCfg()
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     items = load_coco_dir(data)
@@ -147,7 +260,7 @@ def train_fastseg(
     train_items, val_items = items[:-n_val], items[-n_val:]
     run = Path(run)
     run.mkdir(parents=True, exist_ok=True)
-    net = FastSegNet(mcfg)
+    net = adapter.net
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-4)
     step, best = 0, -1.0
     seeds = sorted(i for _, _, i in items)
@@ -156,6 +269,7 @@ def train_fastseg(
         "seed_range": [seeds[0], seeds[-1]],
         "n_train": len(train_items),
         "n_val": len(val_items),
+        "holdout_seeds": [val_items[0][2], val_items[-1][2]],
     }
     last = run / "last.pt"
     if last.is_file():
@@ -169,44 +283,33 @@ def train_fastseg(
     )
     from tqdm import tqdm
 
-    bar = tqdm(total=cfg.steps, initial=step, desc="train fastseg", disable=not progress)
+    bar = tqdm(total=cfg.steps, initial=step, desc="train", disable=not progress)
     log: dict[str, Any] = {}
     t0 = time.time()
     while step < cfg.steps:
         net.train()
         pick = rng.choice(len(train_items), size=cfg.batch, replace=len(train_items) < cfg.batch)
-        x, y = _batch([train_items[i] for i in pick], mcfg, rng)
-        out = net(x)
-        fg = (y > 0).float()
-        bce = torch.nn.functional.binary_cross_entropy_with_logits(
-            out[:, 0], fg, pos_weight=torch.tensor(4.0)
-        )
-        disc = sum(
-            discriminative_loss(out[b, 1:], y[b], mcfg.delta_v, mcfg.delta_d) for b in range(len(y))
-        ) / len(y)
-        loss = bce + disc
+        loss, parts = adapter.loss([train_items[i] for i in pick], rng, cfg)
         opt.zero_grad()
         loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
         opt.step()
         sched.step()
         step += 1
         bar.update()
         bar.set_postfix(loss=f"{loss.item():.3f}")
-        log = {
-            "step": step,
-            "loss": float(loss.item()),
-            "bce": float(bce.item()),
-            "disc": float(disc.item()),
-            "seconds": round(time.time() - t0, 1),
-        }
+        log = {"step": step, "loss": float(loss.item()), **parts}
+        log["seconds"] = round(time.time() - t0, 1)
         if step % cfg.val_every == 0 or step == cfg.steps:
-            seg = FastSeg(net, mcfg)
-            miou = evaluate(seg, val_items)
+            net.eval()
+            miou = evaluate(adapter.segmenter(), val_items)
             log["val_inst_miou"] = miou
             if miou > best:
                 best = miou
-                _save(run / "best.pt", seg.state({**meta, "step": step, "val_inst_miou": miou}))
-            net.train()
+                _save(
+                    run / "best.pt",
+                    adapter.checkpoint({**meta, "step": step, "val_inst_miou": miou}),
+                )
         if step % cfg.ckpt_every == 0 or step == cfg.steps:
             _save(
                 last,

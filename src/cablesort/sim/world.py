@@ -34,6 +34,20 @@ def _ensure_headless_gl() -> None:
         from mujoco.egl import GLContext
 
         gl_context.GLContext = GLContext
+    _load_triton_before_mesa()
+
+
+def _load_triton_before_mesa() -> None:
+    """Load triton (present with CUDA builds of torch, e.g. the ``[yolo]`` pairing) first.
+
+    Mesa's software GL loads its own LLVM; a triton loaded after it (ultralytics imports
+    ``torch._inductor``) segfaults the process. Loaded first, both coexist (0.2 s, only when
+    triton is installed).
+    """
+    import importlib.util
+
+    if importlib.util.find_spec("triton") is not None:
+        import triton  # noqa: F401
 
 
 _ensure_headless_gl()

@@ -1,0 +1,196 @@
+"""``yolov8-seg``: ultralytics' YOLOv8-seg, built from its yaml and trained from scratch.
+
+An optional extra (ultralytics is AGPL-3.0; it needs torchvision, i.e. the torch pairing of
+DEVELOPERS.md: ``pip install torch==2.14.1 torchvision==0.29.1`` then ``pip install -e '.[yolo]'``).
+Nothing is downloaded: the network comes from ``yolov8n-seg.yaml`` with ``pretrained=False``,
+plots are off (they fetch a font), AMP is off (its check fetches weights) and
+``faster-coco-eval`` is a declared dependency (ultralytics would pip-install it at run time).
+
+Our COCO RLE masks are exported as YOLO polygons; a cable cut in pieces by a cable on top of it
+becomes one polygon joined by zero-width bridges (ultralytics' ``merge_multi_segment``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from cablesort.errors import SpecError
+from cablesort.perception.instance import Instance, instances_from_coco
+from cablesort.perception.segmenter import PostFilterCfg, postfilter, register
+
+__all__ = ["export_yolo_dataset", "mask_polygon", "YoloSeg", "train_yolo", "DEFAULT_CHECKPOINT"]
+
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[3] / "models" / "yolov8-seg.pt"
+
+
+def _need_ultralytics():
+    os.environ.setdefault("YOLO_OFFLINE", "1")  # no update checks or hub calls
+    try:
+        import ultralytics
+    except ImportError:
+        raise SpecError(
+            "--model",
+            "yolov8-seg needs ultralytics: pip install torch==2.14.1 torchvision==0.29.1 "
+            "&& pip install -e '.[yolo]'",
+        ) from None
+    return ultralytics
+
+
+def mask_polygon(mask: np.ndarray) -> np.ndarray | None:
+    """One YOLO polygon (N, 2) in px of a possibly multi-piece mask; None if empty."""
+    cs, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    cs = [c.reshape(-1, 2).astype(np.float32) for c in cs if len(c) >= 3]
+    if not cs:
+        return None
+    if len(cs) == 1:
+        return cs[0]
+    from ultralytics.data.converter import merge_multi_segment
+
+    return np.concatenate(merge_multi_segment([c.reshape(-1).tolist() for c in cs]), axis=0)
+
+
+def export_yolo_dataset(data: str | Path, out: str | Path, val_frac: float = 0.1) -> Path:
+    """Write a cablesort COCO folder as an ultralytics dataset; returns its ``data.yaml``.
+
+    The last ``val_frac`` of the images are the validation part (the same hold-out as
+    ``cablesort train`` uses for the other models). Images are symlinked, not copied.
+    """
+    from cablesort.perception.train import load_coco_dir
+
+    _need_ultralytics()
+    items = load_coco_dir(data)
+    n_val = max(1, int(round(val_frac * len(items))))
+    out = Path(out).resolve()
+    for i, (path, anns, img_id) in enumerate(items):
+        part = "val" if i >= len(items) - n_val else "train"
+        (out / "images" / part).mkdir(parents=True, exist_ok=True)
+        (out / "labels" / part).mkdir(parents=True, exist_ok=True)
+        img = out / "images" / part / f"{img_id}{path.suffix}"
+        if not img.exists():
+            img.symlink_to(path.resolve())
+        lines = []
+        for inst in instances_from_coco(anns):
+            poly = mask_polygon(inst.mask)
+            if poly is None:
+                continue
+            h, w = inst.mask.shape
+            xy = (poly / np.array([w, h], np.float32)).clip(0, 1).reshape(-1)
+            lines.append("0 " + " ".join(f"{v:.5f}" for v in xy))
+        (out / "labels" / part / f"{img_id}.txt").write_text("\n".join(lines) + "\n")
+    yaml = out / "data.yaml"
+    yaml.write_text(f"path: {out}\ntrain: images/train\nval: images/val\nnames:\n  0: cable\n")
+    return yaml
+
+
+class YoloSeg:
+    """YOLOv8-seg behind the :class:`~cablesort.perception.Segmenter` protocol."""
+
+    name = "yolov8-seg"
+
+    def __init__(self, model: Any, post: PostFilterCfg | None = None, imgsz: int = 640) -> None:
+        self.model = model
+        self.post = post or PostFilterCfg(min_score=0.25, min_area=60)
+        self.imgsz = imgsz
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path) -> YoloSeg:
+        """Load ultralytics weights (``best.pt`` of ``cablesort train --model yolov8-seg``)."""
+        _need_ultralytics()
+        from ultralytics import YOLO
+
+        p = Path(path)
+        if not p.is_file():
+            raise SpecError("--checkpoint", f"no such file: {p}")
+        try:
+            model = YOLO(str(p), task="segment")
+        except Exception as e:  # noqa: BLE001 - any corrupt file is one clear error
+            raise SpecError("--checkpoint", f"cannot load {p}: {e}") from None
+        return cls(model)
+
+    def predict(self, rgb: np.ndarray) -> list[Instance]:
+        """Instances of an (H, W, 3) uint8 RGB image of any size."""
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise SpecError("image", f"expected (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+        res = self.model.predict(
+            np.ascontiguousarray(rgb[..., ::-1]),  # ultralytics takes BGR arrays
+            imgsz=self.imgsz,
+            conf=self.post.min_score,
+            retina_masks=True,  # masks at the input resolution
+            device="cpu",
+            verbose=False,
+        )[0]
+        if res.masks is None:
+            return []
+        masks = res.masks.data.cpu().numpy() > 0.5
+        scores = res.boxes.conf.cpu().numpy()
+        insts = [Instance(m, float(s)) for m, s in zip(masks, scores, strict=True)]
+        return postfilter(insts, self.post)
+
+
+def train_yolo(
+    data: str | Path,
+    run: str | Path,
+    epochs: int = 10,
+    batch: int = 8,
+    imgsz: int = 640,
+    device: str = "cpu",
+    workers: int = 2,
+    model_yaml: str = "yolov8n-seg.yaml",
+) -> Path:
+    """Train (or resume) YOLOv8-seg from scratch; returns ``RUN/best.pt``.
+
+    ultralytics' trainer does the augmentation (HSV jitter, flips, mosaic), the validation on
+    the hold-out each epoch and the checkpoints; ``RUN/weights/last.pt`` resumes.
+    """
+    _need_ultralytics()
+    from ultralytics import YOLO
+
+    from cablesort.perception.train import load_coco_dir
+
+    run = Path(run).resolve()
+    run.mkdir(parents=True, exist_ok=True)
+    yaml = export_yolo_dataset(data, run / "dataset")
+    last = run / "weights" / "last.pt"
+    seeds = sorted(i for *_, i in load_coco_dir(data))
+    (run / "cablesort_meta.json").write_text(
+        json.dumps({"data": str(data), "seed_range": [seeds[0], seeds[-1]], "model": model_yaml})
+    )
+    common = dict(plots=False, amp=False, device=device, workers=workers, verbose=False)
+    if last.is_file():
+        YOLO(str(last)).train(resume=True, **common)
+    else:
+        YOLO(model_yaml, task="segment").train(
+            data=str(yaml),
+            epochs=epochs,
+            batch=batch,
+            imgsz=imgsz,
+            pretrained=False,
+            project=str(run.parent),
+            name=run.name,
+            exist_ok=True,
+            seed=0,
+            **common,
+        )
+    best = run / "weights" / "best.pt"
+    if not best.is_file():
+        raise SpecError("--out", f"ultralytics wrote no {best}")
+    return best
+
+
+@register("yolov8-seg")
+def _factory(checkpoint: Path | None) -> YoloSeg:
+    path = checkpoint or DEFAULT_CHECKPOINT
+    _need_ultralytics()
+    if not Path(path).is_file():
+        raise SpecError(
+            "--checkpoint",
+            f"no yolov8-seg checkpoint at {path}; train one with `cablesort train --model "
+            "yolov8-seg`",
+        )
+    return YoloSeg.from_checkpoint(path)
