@@ -48,6 +48,14 @@ def test_tiny_training_lowers_the_loss_and_checkpoints_round_trip(tiny_data):
     )
     steps = [json.loads(x)["step"] for x in (run / "log.jsonl").read_text().splitlines()]
     assert steps[-2:] == [31, 32]
+    # post-processing chosen on the training hold-out, written into a loadable checkpoint
+    from cablesort.perception.tune import tune_fastseg
+
+    grid = {"fg_threshold": (0.5,), "merge_dist": (0.0, 1.5), "min_piece": (40,), "min_area": (60,)}
+    best = tune_fastseg(run / "best.pt", tiny_data / "ds", run / "tuned.pt", 0.34, grid)
+    assert 0.0 <= best["inst_miou"] <= 1.0
+    tuned = FastSeg.from_checkpoint(run / "tuned.pt")
+    assert tuned.cfg.merge_dist == best["merge_dist"] and tuned.meta["tuned_on"] == [11, 11]
     # Table II on the same tiny set: every metric present and in range
     from cablesort.bench.table2 import bench_table2
 
@@ -55,6 +63,11 @@ def test_tiny_training_lowers_the_loss_and_checkpoints_round_trip(tiny_data):
     s = summ["fastseg"]
     assert s["n_images"] == 3 and s["fps"] > 0
     assert all(0.0 <= s[k] <= 1.0 for k in ("sem_iou", "inst_miou", "f1", "ap"))
+    figs = sorted((tiny_data / "t2" / "fig3").glob("*.png"))  # Fig. 3: ground truth + the model
+    assert len(figs) == 3
+    import imageio.v3 as iio
+
+    assert iio.imread(figs[0]).shape == (480, 2 * 640, 3)
 
 
 def test_corrupt_checkpoint_is_a_one_line_error(tmp_path):

@@ -1,4 +1,4 @@
-"""The other segmenters: classical baseline, Mask2Former (HF, from config), YOLOv8-seg (optional)."""
+"""The other segmenters: classical baseline, Mask2Former (HF, from config), YOLOv8-seg."""
 
 from __future__ import annotations
 

@@ -118,10 +118,32 @@ def _cmd_train(a: argparse.Namespace) -> None:
         raise CableSortError(f"--device: only 'cpu' is wired for {a.model}, got {a.device!r}")
     adapter = make_adapter(a.model)
     cfg = TrainCfg(
-        steps=a.steps, batch=a.batch, lr=a.lr, threads=a.threads or torch.get_num_threads()
+        steps=a.steps,
+        batch=a.batch,
+        lr=a.lr or adapter.default_lr,
+        threads=a.threads or torch.get_num_threads(),
     )
     log = train_model(adapter, a.data, a.out, cfg)
     print(f"trained to step {log.get('step')}: {log} -> {a.out}/best.pt, {a.out}/last.pt")
+
+
+def _cmd_demo(a: argparse.Namespace) -> None:
+    from cablesort.demo import run_demo
+
+    r = run_demo(a.seed, a.out, pad=a.pad, model=a.model, checkpoint=a.checkpoint)
+    t = r.get("trial", {})
+    flags = ", ".join(f"{k} {'yes' if t.get(k) else 'no'}" for k in ("grasp", "lift", "move"))
+    print(
+        f"scene {r['seed']}: {r['n_cables']} cables, {r['n_instances']} segmented by {r['model']}; "
+        f"{flags}; failure: {r['failure']} -> {a.out}/demo.json, plan.png, lift.png"
+    )
+
+
+def _cmd_tune(a: argparse.Namespace) -> None:
+    from cablesort.perception.tune import tune_fastseg
+
+    best = tune_fastseg(a.checkpoint, a.data, a.out, limit=a.limit)
+    print(f"best on the training hold-out: {best} -> {a.out}")
 
 
 def _cmd_segment(a: argparse.Namespace) -> None:
@@ -292,6 +314,25 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all)")
     tr.add_argument("--device", default="cpu", help="cpu (yolov8-seg also takes a CUDA index)")
     tr.set_defaults(func=_cmd_train)
+
+    de = sub.add_parser(
+        "demo", help="pixels to physics on one scene: segment, plan, grasp, lift, move"
+    )
+    de.add_argument("--seed", type=int, default=0)
+    de.add_argument("--out", default="out/demo")
+    de.add_argument("--pad", default="eagle_claw", choices=["flat", "eagle_claw"])
+    de.add_argument("--model", default="fastseg")
+    de.add_argument("--checkpoint", default=None)
+    de.set_defaults(func=_cmd_demo)
+
+    tu = sub.add_parser(
+        "tune", help="choose fastseg's post-processing on a training folder's hold-out"
+    )
+    tu.add_argument("--checkpoint", required=True)
+    tu.add_argument("--data", required=True, help="the training folder (its last 10 %%)")
+    tu.add_argument("--out", required=True, help="tuned checkpoint to write")
+    tu.add_argument("--limit", type=int, default=None, help="at most N hold-out images")
+    tu.set_defaults(func=_cmd_tune)
 
     sg = sub.add_parser("segment", help="instance masks for any images")
     sg.add_argument("images", nargs="+")

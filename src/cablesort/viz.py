@@ -101,7 +101,7 @@ def overlay_plan(rgb: np.ndarray, structure, plan, alpha: float = 0.45) -> np.nd
     Args:
         rgb: (H, W, 3) uint8 image.
         structure: :class:`cablesort.structure.Structure` (with its masks).
-        plan: :class:`cablesort.grasp.GraspPlan`.
+        plan: :class:`cablesort.grasp.GraspPlan`, or None (no calibration: nothing planned).
         alpha: Mask opacity.
     """
     n = len(structure.masks)
@@ -123,6 +123,8 @@ def overlay_plan(rgb: np.ndarray, structure, plan, alpha: float = 0.45) -> np.nd
         k = 0 if s.over == s.a else 1
         c = tuple(int(v) for v in cols[s.over][::-1])
         _mark_crossing(bgr, s.uv, s.tangents[k], c, f"{s.over}/{s.under}")
+    if plan is None:
+        return np.ascontiguousarray(bgr[..., ::-1])
     if plan.ok:
         for q in range(2):
             p = plan.uv[q]

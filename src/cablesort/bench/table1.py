@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import platform
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
@@ -60,8 +61,21 @@ def prepare_scene(seed: int) -> dict[str, Any]:
     return {"scene": scene, "state": state, "plan": plan, "target": target}
 
 
-def run_trial(seed: int, pad: str, prepared: dict[str, Any] | None = None) -> dict[str, Any]:
-    """One Table I trial; never raises for physics or planning failures (they are recorded)."""
+def run_trial(
+    seed: int,
+    pad: str,
+    prepared: dict[str, Any] | None = None,
+    snapshot: Callable[[str, Any], None] | None = None,
+) -> dict[str, Any]:
+    """One Table I trial; never raises for physics or planning failures (they are recorded).
+
+    Args:
+        seed: Scene seed.
+        pad: ``flat`` or ``eagle_claw``.
+        prepared: Output of :func:`prepare_scene` (computed if None).
+        snapshot: Called as ``snapshot(stage, world)`` after ``grasp``, ``lift`` and ``move``
+            (e.g. to render the scene camera).
+    """
     from cablesort.control.flags import (
         arc_position,
         finger_contacts,
@@ -102,13 +116,17 @@ def run_trial(seed: int, pad: str, prepared: dict[str, Any] | None = None) -> di
         arms.approach(pts, tans, opening=2 * plan.radius + 0.012)
         arms.descend({a: 0.001 for a in pts})
         arms.close()
+        shot = snapshot or (lambda stage, world: None)
+        shot("grasp", w)
         rec["contacts_after_close"] = finger_contacts(w, target)
         rec["grasp"] = holding(w, target)
         verts = w.cable_vertices(target)
         s0 = {a: arc_position(verts, w.data.site(f"{a}_tcp").xpos) for a in pts}
         arms.lift(0.10)
+        shot("lift", w)
         rec["lift"] = rec["grasp"] and holding(w, target) and held_above_table(w, target, radius)
         arms.move({a: np.array([0.0, 0.10, 0.0]) for a in pts})
+        shot("move", w)
         rec["move"] = rec["lift"] and holding(w, target) and held_above_table(w, target, radius)
         verts = w.cable_vertices(target)
         slip = max(abs(arc_position(verts, w.data.site(f"{a}_tcp").xpos) - s0[a]) for a in pts)

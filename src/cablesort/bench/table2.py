@@ -2,6 +2,12 @@
 
 SemIoU, InstmIoU and F1 as in :mod:`cablesort.perception.metrics`; COCO mask AP from
 pycocotools; FPS of end-to-end ``predict`` (one image at a time, wall clock) on this machine.
+
+For the first ``figures`` images, Fig. 3-style panels (masks, centerlines, crossings, the planned
+grasp points as yellow circles and their tangents in red) are drawn for the ground truth and for
+every model, side by side: ``DIR/fig3/<image id>.png``. A model that fails on an image counts
+that image as empty (its error is kept in the summary); a model that cannot load is reported
+and skipped.
 """
 
 from __future__ import annotations
@@ -50,13 +56,35 @@ def _coco_ap(data: Path, dets: list[dict[str, Any]], img_ids: list[int]) -> floa
     return float(ev.stats[0])
 
 
+def _fig3_panel(rgb: np.ndarray, masks: list[np.ndarray], image: Path, title: str) -> np.ndarray:
+    """One Fig. 3 panel: segmentation + structure + grasp plan, titled."""
+    from cablesort.grasp import plan_grasp
+    from cablesort.grasp.inputs import find_calibration
+    from cablesort.structure import analyze
+    from cablesort.viz import overlay_plan
+
+    st = analyze(rgb, masks)
+    try:
+        plan = plan_grasp(st, find_calibration(image, None))
+        panel = overlay_plan(rgb, st, plan)
+    except CableSortError:  # no calibration beside the image: segmentation + structure only
+        panel = overlay_plan(rgb, st, None)
+    panel = np.ascontiguousarray(panel)
+    org = (8, panel.shape[0] - 10)
+    cv2.putText(panel, title, org, cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 4, cv2.LINE_AA)
+    cv2.putText(panel, title, org, cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2, cv2.LINE_AA)
+    return panel
+
+
 def bench_table2(
     data: str | Path,
     out: str | Path,
     models: list[tuple[str, str | None]],
     limit: int | None = None,
+    figures: int = 4,
 ) -> dict[str, Any]:
-    """Score ``(name, checkpoint)`` models on a dataset folder; writes ``table2.summary.json``."""
+    """Score ``(name, checkpoint)`` models on a dataset folder; writes ``table2.summary.json``
+    and, for the first ``figures`` images, Fig. 3 panels in ``DIR/fig3/``."""
     from cablesort.dataset.sample import encode_mask
     from cablesort.perception.segmenter import get_segmenter
     from cablesort.perception.train import load_coco_dir
@@ -67,18 +95,30 @@ def bench_table2(
         raise SpecError("--data", f"no images in {data}")
     root = ensure_writable_dir(out)
     summary: dict[str, Any] = {}
+    fig_items = items[:figures]
+    panels: dict[int, list[np.ndarray]] = {}
+    for path, anns, img_id in fig_items:
+        rgb = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1].copy()
+        gt = [g.mask for g in instances_from_coco(anns)]
+        panels[img_id] = [_fig3_panel(rgb, gt, path, "ground truth")]
     for name, ckpt in models:
         try:
             seg = get_segmenter(name, ckpt)
         except CableSortError as e:
             summary[name] = {"error": str(e)}
             continue
-        scores, dets, secs = [], [], []
+        scores, dets, secs, errors = [], [], [], []
         for path, anns, img_id in items:
             rgb = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1].copy()
             t0 = time.perf_counter()
-            pred = seg.predict(rgb)
+            try:
+                pred = seg.predict(rgb)
+            except Exception as e:  # noqa: BLE001 - one bad image must not end the benchmark
+                errors.append(f"{path.name}: {type(e).__name__}: {e}")
+                pred = []
             secs.append(time.perf_counter() - t0)
+            if img_id in panels:
+                panels[img_id].append(_fig3_panel(rgb, [p.mask for p in pred], path, name))
             scores.append(
                 score_image([p.mask for p in pred], [g.mask for g in instances_from_coco(anns)])
             )
@@ -101,10 +141,29 @@ def bench_table2(
             "n_images": len(items),
             "hardware": f"{platform.machine()} CPU, {_threads()} threads",
         }
+        if errors:
+            summary[name]["errors"] = errors[:20]
+    if panels:
+        from cablesort.io import write_png
+
+        (root / "fig3").mkdir(exist_ok=True)
+        for img_id, row in panels.items():
+            write_png(root / "fig3" / f"{img_id}.png", _grid(row))
     atomic_write_json(root / "table2.summary.json", summary, indent=1)
     with open(root / "table2.models.json", "w") as f:
         json.dump([{"name": n, "checkpoint": c} for n, c in models], f)
     return summary
+
+
+def _grid(tiles: list[np.ndarray], cols: int = 3) -> np.ndarray:
+    """Tiles (equal shapes) in rows of ``cols``, padded with black."""
+    h, w = tiles[0].shape[:2]
+    rows = -(-len(tiles) // cols)
+    out = np.zeros((rows * h, min(cols, len(tiles)) * w, 3), np.uint8)
+    for k, t in enumerate(tiles):
+        r, c = divmod(k, cols)
+        out[r * h : (r + 1) * h, c * w : (c + 1) * w] = t
+    return out
 
 
 def _threads() -> int:

@@ -12,7 +12,7 @@ fixed), assigns every foreground pixel to its nearest group centre and merges fr
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +53,9 @@ class FastSegCfg:
         min_pixels: Smallest group (at embedding resolution) kept as an instance.
         merge_dist: Group centres closer than this (embedding units) are one instance.
         min_piece: Connected pieces smaller than this (px, full resolution) join a neighbour.
+        core_threshold: Foreground probability above which a pixel's embedding is trusted
+            (0: all foreground pixels are assigned by embedding).
+        group_radius: Embedding radius of one greedy group (0: from the loss margins, 1.5).
     """
 
     width: int = 640
@@ -65,6 +68,8 @@ class FastSegCfg:
     min_pixels: int = 15
     merge_dist: float = 1.5
     min_piece: int = 40
+    core_threshold: float = 0.0
+    group_radius: float = 0.0
     post: PostFilterCfg = field(default_factory=lambda: PostFilterCfg(min_score=0.5, min_area=60))
 
 
@@ -179,7 +184,7 @@ def group_embeddings(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> list[n
     E = emb.reshape(emb.shape[0], -1)[:, idx].T  # (n, D)
     unassigned = np.ones(len(idx), bool)
     masks = []
-    radius = 1.5 * cfg.delta_v + 0.5 * (cfg.delta_d - cfg.delta_v)
+    radius = cfg.group_radius or 1.5 * cfg.delta_v + 0.5 * (cfg.delta_d - cfg.delta_v)
     while unassigned.sum() >= cfg.min_pixels:
         cand = np.flatnonzero(unassigned)
         seed = E[cand[len(cand) // 2]]
@@ -287,25 +292,43 @@ def merge_centres(C: np.ndarray, n: np.ndarray, dist: float) -> np.ndarray:
 def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> list[Instance]:
     """Instances from foreground probabilities (H, W) and embeddings (D, h, w).
 
-    Groups are found at the embedding resolution, centres closer than ``cfg.merge_dist`` are
-    merged, every full-resolution foreground pixel joins its nearest centre, and connected pieces
-    smaller than ``cfg.min_piece`` px join the instance they touch most (or are dropped).
+    Groups are found at the embedding resolution among confident foreground pixels
+    (``cfg.core_threshold``; edge pixels carry blurred, in-between embeddings), centres closer
+    than ``cfg.merge_dist`` are merged, the full-resolution *core* pixels (confident and one
+    pixel inside the mask) join their nearest centre in embedding space, every other foreground
+    pixel takes the label of the nearest core pixel in the image, and connected pieces smaller
+    than ``cfg.min_piece`` px join the instance they touch most (or are dropped). With
+    ``core_threshold`` 0 every foreground pixel is assigned by its embedding.
     """
     import cv2
+    from scipy import ndimage
 
     h, w = fg.shape
     fg_lo = cv2.resize(fg, (emb.shape[2], emb.shape[1]), interpolation=cv2.INTER_AREA)
-    groups = group_embeddings(fg_lo, emb, cfg)
+    thr_lo = max(cfg.fg_threshold, cfg.core_threshold)
+    groups = group_embeddings(fg_lo, emb, replace(cfg, fg_threshold=thr_lo))
     if not groups:
         return []
     C = np.stack([emb[:, m].mean(axis=1) for m in groups])
     C = merge_centres(C, np.array([m.sum() for m in groups], float), cfg.merge_dist)
     on = fg > cfg.fg_threshold
+    core = on
+    if cfg.core_threshold > 0:
+        inner = cv2.erode(on.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        core = inner & (fg > cfg.core_threshold)
+        if not core.any():
+            core = on
     up = cv2.resize(np.ascontiguousarray(emb.transpose(1, 2, 0)), (w, h), cv2.INTER_LINEAR)
-    up = up.reshape(h, w, -1)
-    E = up[on]  # (n, D)
+    E = up.reshape(h, w, -1)[core]  # (n, D)
     lab = np.zeros((h, w), np.int32)
-    lab[on] = 1 + np.linalg.norm(E[:, None, :] - C[None], axis=2).argmin(axis=1)
+    lab[core] = 1 + np.linalg.norm(E[:, None, :] - C[None], axis=2).argmin(axis=1)
+    rest = on & ~core
+    if rest.any():  # nearest core pixel, inside the foreground's bounding box
+        rows, cols = np.flatnonzero(on.any(axis=1)), np.flatnonzero(on.any(axis=0))
+        box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+        _, (ri, ci) = ndimage.distance_transform_edt(~core[box], return_indices=True)
+        sub, r = lab[box], rest[box]
+        sub[r] = sub[ri[r], ci[r]]
     lab = _absorb_small_pieces(lab, len(C), cfg.min_piece)
     insts = []
     for k in range(1, len(C) + 1):
@@ -316,23 +339,36 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
 
 
 def _absorb_small_pieces(lab: np.ndarray, k: int, min_piece: int) -> np.ndarray:
-    """Reassign connected pieces under ``min_piece`` px to the label they border most."""
-    import cv2
+    """Reassign connected pieces under ``min_piece`` px to the label they border most.
 
+    Args:
+        lab: (H, W) int labels, 0 = background. k: Number of labels (unused, kept for clarity).
+    """
+    import cv2
+    from skimage.measure import label as cc_label
+
+    cc = cc_label(lab, background=0, connectivity=2)  # one pass: same-label 8-connected pieces
+    area = np.bincount(cc.ravel())
+    small = np.flatnonzero(area < min_piece)
+    small = small[small > 0]
+    if not len(small):
+        return lab
     out = lab.copy()
     kernel = np.ones((3, 3), np.uint8)
-    for i in range(1, k + 1):
-        n, cc, stats, _ = cv2.connectedComponentsWithStats((lab == i).astype(np.uint8), 8)
-        for c in range(1, n):
-            if stats[c, cv2.CC_STAT_AREA] >= min_piece:
-                continue
-            x, y, bw, bh = stats[c, :4]
-            y0, y1, x0, x1 = max(y - 1, 0), y + bh + 1, max(x - 1, 0), x + bw + 1
-            piece = cc[y0:y1, x0:x1] == c
-            ring = cv2.dilate(piece.astype(np.uint8), kernel).astype(bool) & ~piece
-            nb = out[y0:y1, x0:x1][ring]
-            nb = nb[(nb > 0) & (nb != i)]
-            out[y0:y1, x0:x1][piece] = np.bincount(nb).argmax() if len(nb) else 0
+    from scipy import ndimage
+
+    objs = ndimage.find_objects(cc)
+    H, W = lab.shape
+    for c in small:
+        ys, xs = objs[c - 1]
+        y0, y1 = max(ys.start - 1, 0), min(ys.stop + 1, H)
+        x0, x1 = max(xs.start - 1, 0), min(xs.stop + 1, W)
+        piece = cc[y0:y1, x0:x1] == c
+        ring = cv2.dilate(piece.astype(np.uint8), kernel).astype(bool) & ~piece
+        own = lab[y0:y1, x0:x1][piece][0]
+        nb = out[y0:y1, x0:x1][ring]
+        nb = nb[(nb > 0) & (nb != own)]
+        out[y0:y1, x0:x1][piece] = np.bincount(nb).argmax() if len(nb) else 0
     return out
 
 

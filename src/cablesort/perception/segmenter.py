@@ -11,7 +11,6 @@ import numpy as np
 
 from cablesort.errors import SpecError
 from cablesort.perception.instance import Instance
-from cablesort.perception.metrics import iou_matrix
 
 __all__ = ["Segmenter", "PostFilterCfg", "postfilter", "register", "get_segmenter", "registered"]
 
@@ -48,10 +47,18 @@ def postfilter(instances: list[Instance], cfg: PostFilterCfg | None = None) -> l
     keep = [i for i in instances if i.score >= cfg.min_score and int(i.mask.sum()) >= cfg.min_area]
     keep.sort(key=lambda i: -i.score)
     out: list[Instance] = []
+    kept_px: list[np.ndarray] = []  # flat pixel indices: sparse IoU, no full-image products
     for inst in keep:
-        if out and iou_matrix([inst.mask], [o.mask for o in out]).max() > cfg.dup_iou:
-            continue
-        out.append(inst)
+        px = np.flatnonzero(inst.mask)
+        dup = False
+        for q in kept_px:
+            inter = np.intersect1d(px, q, assume_unique=True).size
+            if inter and inter / (px.size + q.size - inter) > cfg.dup_iou:
+                dup = True
+                break
+        if not dup:
+            out.append(inst)
+            kept_px.append(px)
     return out
 
 

@@ -1,0 +1,89 @@
+"""``cablesort demo``: the whole pipeline that exists so far, on one scene, from pixels to physics.
+
+Settle a seeded pile → render the calibrated camera → segment with the shipped model (no ground
+truth) → skeletons, crossings, over/under → grasp pair lifted to 3D → both arms grasp, lift 10 cm
+and move 10 cm in the physics. Straightening by force jump and placing in the target region are
+later issues; the demo reports honestly where it stops.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cablesort.io import atomic_write_json, ensure_writable_dir, write_png
+
+__all__ = ["run_demo"]
+
+
+def run_demo(
+    seed: int = 0,
+    out: str | Path = "out/demo",
+    pad: str = "eagle_claw",
+    model: str = "fastseg",
+    checkpoint: str | None = None,
+) -> dict[str, Any]:
+    """Run the demo; writes pictures and ``demo.json`` to ``out`` and returns the record.
+
+    Files: ``scene.png`` (camera image), ``segmentation.png`` (model masks),
+    ``plan.png`` (Fig. 3 style: masks, centerlines, crossings, grasp points, tangents),
+    ``grasp.png`` / ``lift.png`` / ``move.png`` (camera after each stage), ``demo.json``.
+    """
+    from cablesort.bench.table1 import run_trial
+    from cablesort.grasp import Calibration, plan_grasp
+    from cablesort.perception.segmenter import get_segmenter
+    from cablesort.sim.scene import sample_scene
+    from cablesort.sim.world import World
+    from cablesort.structure import analyze
+    from cablesort.viz import overlay_plan
+
+    root = ensure_writable_dir(out)
+    seg = get_segmenter(model, checkpoint)  # fail before any physics if the model is missing
+    scene = sample_scene(seed)
+    with World(scene) as w:
+        w.settle()
+        rgb = w.render_rgb()
+        gt = w.render_segmentation()
+        d = w.data
+        state = (d.qpos.copy(), d.qvel.copy(), d.plastic.copy() if d.plastic.size else None)
+    write_png(root / "scene.png", rgb)
+    inst = seg.predict(rgb)
+    masks = [i.mask for i in inst]
+    label = np.full(rgb.shape[:2], -1, np.int32)
+    for k, m in enumerate(masks):
+        label[m] = k
+    from cablesort.viz import overlay_instances
+
+    write_png(root / "segmentation.png", overlay_instances(rgb, label))
+    st = analyze(rgb, masks)
+    plan = plan_grasp(st, Calibration(scene.camera.K, scene.camera.T_world_cam, 0.0))
+    write_png(root / "plan.png", overlay_plan(rgb, st, plan))
+    rec: dict[str, Any] = {
+        "seed": seed,
+        "model": model,
+        "pad": pad,
+        "n_cables": scene.n_cables,
+        "n_instances": len(inst),
+        "plan": plan.to_dict(),
+    }
+    target = -1
+    if plan.ok:  # which true cable did the model's target mask pick (for the physics flags)
+        m = masks[plan.target]
+        votes = np.bincount(gt[m & (gt >= 0)], minlength=scene.n_cables)
+        target = int(votes.argmax()) if votes.sum() else -1
+    rec["target_cable"] = target
+    if target < 0:
+        rec["failure"] = f"no_plan:{plan.reason}" if not plan.ok else "target_not_a_cable"
+    else:
+
+        def shot(stage: str, world: Any) -> None:
+            write_png(root / f"{stage}.png", world.render_rgb())
+
+        prepared = {"scene": scene, "state": state, "plan": plan, "target": target}
+        rec["trial"] = run_trial(seed, pad, prepared, snapshot=shot)
+        rec["failure"] = rec["trial"]["failure"]
+    rec["reached"] = "move" if rec.get("trial", {}).get("move") else rec["failure"] or "nothing"
+    atomic_write_json(root / "demo.json", rec, indent=1)
+    return rec

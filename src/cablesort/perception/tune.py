@@ -1,0 +1,110 @@
+"""Post-processing thresholds of fastseg, chosen on the training hold-out (never on val seeds).
+
+The network runs once per hold-out image; the settings (foreground threshold, grouping radius,
+centre merge distance, core threshold, smallest piece, smallest instance) are chosen by
+coordinate descent over a grid (each setting in turn, the others held, two sweeps), scored from
+the cached outputs by InstmIoU, and the best is written into a copy of the checkpoint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import cv2
+
+from cablesort.errors import SpecError
+from cablesort.perception.fastseg import FastSeg, instances_from_outputs
+from cablesort.perception.instance import instances_from_coco
+from cablesort.perception.metrics import aggregate, score_image
+from cablesort.perception.segmenter import PostFilterCfg
+from cablesort.perception.train import load_coco_dir
+
+__all__ = ["DEFAULT_GRID", "tune_fastseg"]
+
+DEFAULT_GRID: dict[str, tuple[float, ...]] = {
+    "fg_threshold": (0.4, 0.5),
+    "merge_dist": (0.0, 1.5, 2.5),
+    "min_piece": (40, 100),
+    "min_area": (60, 200),
+    "core_threshold": (0.0, 0.8),
+    "group_radius": (1.5, 2.0, 2.5),
+}
+
+
+def tune_fastseg(
+    checkpoint: str | Path,
+    data: str | Path,
+    out: str | Path,
+    val_frac: float = 0.1,
+    grid: dict[str, tuple[float, ...]] | None = None,
+    limit: int | None = None,
+) -> dict[str, Any]:
+    """Grid-search fastseg's post-processing on the last ``val_frac`` of a *training* folder.
+
+    Writes the checkpoint with the best settings to ``out``; returns the best settings with
+    their hold-out scores.
+
+    Raises:
+        SpecError: the folder holds validation/benchmark seeds (>= 9000).
+    """
+    grid = grid or DEFAULT_GRID
+    seg = FastSeg.from_checkpoint(checkpoint)
+    items = load_coco_dir(data)
+    hold = items[-max(1, int(round(val_frac * len(items)))) :][:limit]
+    if any(i >= 9000 for *_, i in hold):
+        raise SpecError("--data", "tune on a training folder: seeds >= 9000 are val/benchmark")
+    cache = []
+    for path, anns, _ in hold:
+        rgb = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1].copy()
+        fg, emb = seg.raw(rgb)
+        cache.append((fg, emb, [g.mask for g in instances_from_coco(anns)]))
+
+    def make(p: dict[str, float]):
+        return replace(
+            seg.cfg,
+            fg_threshold=p["fg_threshold"],
+            merge_dist=p["merge_dist"],
+            min_piece=int(p["min_piece"]),
+            core_threshold=p["core_threshold"],
+            group_radius=p["group_radius"],
+            post=PostFilterCfg(seg.cfg.post.min_score, int(p["min_area"]), seg.cfg.post.dup_iou),
+        )
+
+    def score(p: dict[str, float]):
+        cfg = make(p)
+        return aggregate(
+            [
+                score_image([i.mask for i in instances_from_outputs(fg, emb, cfg)], gt)
+                for fg, emb, gt in cache
+            ]
+        )
+
+    c = seg.cfg
+    cur = {
+        "fg_threshold": c.fg_threshold,
+        "merge_dist": c.merge_dist,
+        "min_piece": c.min_piece,
+        "core_threshold": c.core_threshold,
+        "group_radius": c.group_radius or 1.5 * c.delta_v + 0.5 * (c.delta_d - c.delta_v),
+        "min_area": c.post.min_area,
+    }
+    a = score(cur)
+    best = {**cur, "inst_miou": a.inst_miou, "sem_iou": a.sem_iou, "f1": a.f1}
+    for _ in range(2):
+        for key, values in grid.items():
+            for v in values:
+                if v == cur[key]:
+                    continue
+                a = score({**cur, key: v})
+                if a.inst_miou > best["inst_miou"]:
+                    cur = {**cur, key: v}
+                    best = {**cur, "inst_miou": a.inst_miou, "sem_iou": a.sem_iou, "f1": a.f1}
+    best["cfg"] = make(cur)
+    tuned = FastSeg(seg.net, best.pop("cfg"), seg.meta)
+    meta = {**seg.meta, "tuned_on": [hold[0][2], hold[-1][2]], "tuned": dict(best)}
+    from cablesort.perception.train import _save
+
+    _save(Path(out), tuned.state(meta))
+    return best
