@@ -63,8 +63,10 @@ def test_tiny_training_lowers_the_loss_and_checkpoints_round_trip(tiny_data):
     s = summ["fastseg"]
     assert s["n_images"] == 3 and s["fps"] > 0
     assert all(0.0 <= s[k] <= 1.0 for k in ("sem_iou", "inst_miou", "f1", "ap"))
-    figs = sorted((tiny_data / "t2" / "fig3").glob("*.png"))  # Fig. 3: ground truth + the model
+    fig3 = (tiny_data / "t2" / "fig3").glob("*.png")
+    figs = sorted(f for f in fig3 if f.stem.isdigit())  # Fig. 3 grids: ground truth + the model
     assert len(figs) == 3
+    assert (tiny_data / "t2" / "fig3" / "3.ground_truth.png").is_file()
     import imageio.v3 as iio
 
     assert iio.imread(figs[0]).shape == (480, 2 * 640, 3)

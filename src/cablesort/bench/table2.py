@@ -95,12 +95,15 @@ def bench_table2(
         raise SpecError("--data", f"no images in {data}")
     root = ensure_writable_dir(out)
     summary: dict[str, Any] = {}
+    done = root / "table2.summary.json"
+    if done.is_file():  # rows of models benchmarked before (e.g. from another venv) are kept
+        summary = json.loads(done.read_text())
     fig_items = items[:figures]
-    panels: dict[int, list[np.ndarray]] = {}
+    panels: dict[int, dict[str, np.ndarray]] = {}
     for path, anns, img_id in fig_items:
         rgb = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1].copy()
         gt = [g.mask for g in instances_from_coco(anns)]
-        panels[img_id] = [_fig3_panel(rgb, gt, path, "ground truth")]
+        panels[img_id] = {"ground truth": _fig3_panel(rgb, gt, path, "ground truth")}
     for name, ckpt in models:
         try:
             seg = get_segmenter(name, ckpt)
@@ -118,7 +121,7 @@ def bench_table2(
                 pred = []
             secs.append(time.perf_counter() - t0)
             if img_id in panels:
-                panels[img_id].append(_fig3_panel(rgb, [p.mask for p in pred], path, name))
+                panels[img_id][name] = _fig3_panel(rgb, [p.mask for p in pred], path, name)
             scores.append(
                 score_image([p.mask for p in pred], [g.mask for g in instances_from_coco(anns)])
             )
@@ -143,16 +146,30 @@ def bench_table2(
         }
         if errors:
             summary[name]["errors"] = errors[:20]
+        atomic_write_json(done, summary, indent=1)  # after every model: nothing finished is lost
     if panels:
-        from cablesort.io import write_png
-
-        (root / "fig3").mkdir(exist_ok=True)
-        for img_id, row in panels.items():
-            write_png(root / "fig3" / f"{img_id}.png", _grid(row))
-    atomic_write_json(root / "table2.summary.json", summary, indent=1)
+        _write_fig3(root / "fig3", panels)
+    atomic_write_json(done, summary, indent=1)
     with open(root / "table2.models.json", "w") as f:
         json.dump([{"name": n, "checkpoint": c} for n, c in models], f)
     return summary
+
+
+def _write_fig3(folder: Path, panels: dict[int, dict[str, np.ndarray]]) -> None:
+    """Per image: one panel file per source, and the grid of all panels present in the folder
+    (ground truth first), so models benchmarked in separate runs share one figure."""
+    import imageio.v3 as iio
+
+    from cablesort.io import write_png
+
+    folder.mkdir(exist_ok=True)
+    for img_id, row in panels.items():
+        for name, tile in row.items():
+            write_png(folder / f"{img_id}.{name.replace(' ', '_')}.png", tile)
+        files = sorted(
+            folder.glob(f"{img_id}.*.png"), key=lambda f: (".ground_truth." not in f.name, f.name)
+        )
+        write_png(folder / f"{img_id}.png", _grid([iio.imread(f)[..., :3] for f in files]))
 
 
 def _grid(tiles: list[np.ndarray], cols: int = 3) -> np.ndarray:
