@@ -48,3 +48,30 @@ def test_bad_split_range_is_one_line_error(tmp_path, capsys):
     assert rc == 2
     err = capsys.readouterr().err
     assert err.startswith("cablesort: error: --seed-start:")
+
+
+def test_segment_command_handles_any_size_and_bad_files(samples, tmp_path, capsys):
+    import cv2
+    import numpy as np
+    from pycocotools import mask as mask_utils
+
+    rgb = samples[5].rgb
+    big = cv2.resize(rgb, (1000, 750))  # a "photo" of another size and aspect
+    cv2.imwrite(str(tmp_path / "a.png"), rgb[..., ::-1])
+    cv2.imwrite(str(tmp_path / "b.jpg"), big[::-1, :, ::-1][:700])
+    (tmp_path / "c.png").write_text("not an image")
+    out = tmp_path / "out"
+    images = [tmp_path / n for n in ("a.png", "missing.png", "b.jpg", "c.png")]
+    rc = main(["segment", *map(str, images), "--out", str(out), "--model", "classical"])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert (
+        sum("no such file" in e for e in err) == 1 and sum("not a readable" in e for e in err) == 1
+    )
+    for stem, shape in (("a", (480, 640)), ("b", (700, 1000))):
+        recs = json.loads((out / f"{stem}.json").read_text())
+        assert recs and (out / f"{stem}.overlay.png").stat().st_size > 0
+        for r in recs:
+            m = mask_utils.decode({**r["segmentation"], "counts": r["segmentation"]["counts"]})
+            assert m.shape == shape and int(m.sum()) == r["area"] and 0 < r["score"] <= 1
+            assert np.allclose(mask_utils.toBbox(r["segmentation"]), r["bbox"], atol=0.01)
