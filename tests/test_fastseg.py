@@ -92,4 +92,4 @@ def test_shipped_checkpoint_loads_and_finds_cables(samples):
     assert pred and all(p.mask.shape == s.seg.shape for p in pred)
     fg = np.logical_or.reduce([p.mask for p in pred])
     true_fg = s.seg >= 0
-    assert (fg & true_fg).sum() / (fg | true_fg).sum() > 0.3  # a weak model, but a real one
+    assert (fg & true_fg).sum() / (fg | true_fg).sum() > 0.6  # 0.77 for this test scene

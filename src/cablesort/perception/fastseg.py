@@ -56,6 +56,8 @@ class FastSegCfg:
         core_threshold: Foreground probability above which a pixel's embedding is trusted
             (0: all foreground pixels are assigned by embedding).
         group_radius: Embedding radius of one greedy group (0: from the loss margins, 1.5).
+        max_half_width: Instances thicker than this (90th percentile of the distance to their
+            boundary, px at ``width``; 0 = no limit) are not cables (blobs, dark corners).
     """
 
     width: int = 640
@@ -70,6 +72,7 @@ class FastSegCfg:
     min_piece: int = 40
     core_threshold: float = 0.0
     group_radius: float = 0.0
+    max_half_width: float = 0.0
     post: PostFilterCfg = field(default_factory=lambda: PostFilterCfg(min_score=0.5, min_area=60))
 
 
@@ -245,7 +248,8 @@ class FastSeg:
             net.load_state_dict(ck["model"])
         except Exception as e:  # noqa: BLE001 - any corrupt file is one clear error
             raise SpecError("--checkpoint", f"cannot load {p}: {e}") from None
-        return cls(net, cfg, ck.get("meta", {}))
+        # channels-last runs the convolutions ~30 % faster on the CPU (104 -> 75 ms at 640x480)
+        return cls(net.to(memory_format=torch.channels_last), cfg, ck.get("meta", {}))
 
     def state(self, meta: dict[str, Any]) -> dict[str, Any]:
         """Checkpoint dict (weights, config, metadata)."""
@@ -260,7 +264,11 @@ class FastSeg:
         import cv2
 
         h, w = rgb.shape[:2]
-        fg, emb = self.net(to_tensor(rgb, net_size(h, w, self.cfg.width)))
+        x = to_tensor(rgb, net_size(h, w, self.cfg.width))
+        if self.net.full[0].weight.is_contiguous(memory_format=torch.channels_last):
+            x = x.contiguous(memory_format=torch.channels_last)
+        fg, emb = self.net(x)
+        fg, emb = fg.contiguous(), emb.contiguous()
         fg = fg[0].numpy()
         if fg.shape != (h, w):
             fg = cv2.resize(fg, (w, h), interpolation=cv2.INTER_LINEAR)
@@ -331,11 +339,23 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
         sub[r] = sub[ri[r], ci[r]]
     lab = _absorb_small_pieces(lab, len(C), cfg.min_piece)
     insts = []
+    max_hw = cfg.max_half_width * w / cfg.width if cfg.max_half_width > 0 else np.inf
     for k in range(1, len(C) + 1):
         m = lab == k
-        if m.any():
+        if m.any() and _half_width(m) <= max_hw:
             insts.append(Instance(m, float(fg[m].mean())))
     return postfilter(insts, cfg.post)
+
+
+def _half_width(mask: np.ndarray) -> float:
+    """90th percentile of the distance to the mask boundary, px (a cable: about half its width;
+    a blob on the table: much more)."""
+    import cv2
+
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    crop = np.pad(mask[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1], 1).astype(np.uint8)
+    dt = cv2.distanceTransform(crop, cv2.DIST_L2, 3)
+    return float(np.percentile(dt[crop > 0], 90))
 
 
 def _absorb_small_pieces(lab: np.ndarray, k: int, min_piece: int) -> np.ndarray:

@@ -3,7 +3,9 @@
 The network runs once per hold-out image; the settings (foreground threshold, grouping radius,
 centre merge distance, core threshold, smallest piece, smallest instance) are chosen by
 coordinate descent over a grid (each setting in turn, the others held, two sweeps), scored from
-the cached outputs by InstmIoU, and the best is written into a copy of the checkpoint.
+the cached outputs by the mean of the three Table II quality metrics (InstmIoU, SemIoU, F1:
+InstmIoU alone ignores false-positive instances, which the planner cannot), and the best is
+written into a copy of the checkpoint.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ DEFAULT_GRID: dict[str, tuple[float, ...]] = {
     "min_area": (60, 200),
     "core_threshold": (0.0, 0.8),
     "group_radius": (1.5, 2.0, 2.5),
+    "max_half_width": (0.0, 8.0, 12.0),
 }
 
 
@@ -41,7 +44,7 @@ def tune_fastseg(
     grid: dict[str, tuple[float, ...]] | None = None,
     limit: int | None = None,
 ) -> dict[str, Any]:
-    """Grid-search fastseg's post-processing on the last ``val_frac`` of a *training* folder.
+    """Choose fastseg's post-processing on the last ``val_frac`` of a *training* folder.
 
     Writes the checkpoint with the best settings to ``out``; returns the best settings with
     their hold-out scores.
@@ -69,6 +72,7 @@ def tune_fastseg(
             min_piece=int(p["min_piece"]),
             core_threshold=p["core_threshold"],
             group_radius=p["group_radius"],
+            max_half_width=p["max_half_width"],
             post=PostFilterCfg(seg.cfg.post.min_score, int(p["min_area"]), seg.cfg.post.dup_iou),
         )
 
@@ -89,18 +93,29 @@ def tune_fastseg(
         "core_threshold": c.core_threshold,
         "group_radius": c.group_radius or 1.5 * c.delta_v + 0.5 * (c.delta_d - c.delta_v),
         "min_area": c.post.min_area,
+        "max_half_width": c.max_half_width,
     }
+
+    def objective(a) -> float:
+        return (a.inst_miou + a.sem_iou + a.f1) / 3
+
     a = score(cur)
-    best = {**cur, "inst_miou": a.inst_miou, "sem_iou": a.sem_iou, "f1": a.f1}
+    best = {**cur, "inst_miou": a.inst_miou, "sem_iou": a.sem_iou, "f1": a.f1, "obj": objective(a)}
     for _ in range(2):
         for key, values in grid.items():
             for v in values:
                 if v == cur[key]:
                     continue
                 a = score({**cur, key: v})
-                if a.inst_miou > best["inst_miou"]:
+                if objective(a) > best["obj"]:
                     cur = {**cur, key: v}
-                    best = {**cur, "inst_miou": a.inst_miou, "sem_iou": a.sem_iou, "f1": a.f1}
+                    best = {
+                        **cur,
+                        "inst_miou": a.inst_miou,
+                        "sem_iou": a.sem_iou,
+                        "f1": a.f1,
+                        "obj": objective(a),
+                    }
     best["cfg"] = make(cur)
     tuned = FastSeg(seg.net, best.pop("cfg"), seg.meta)
     meta = {**seg.meta, "tuned_on": [hold[0][2], hold[-1][2]], "tuned": dict(best)}
