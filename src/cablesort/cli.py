@@ -147,12 +147,12 @@ def _cmd_tune(a: argparse.Namespace) -> None:
 
 
 def _cmd_segment(a: argparse.Namespace) -> None:
-    import numpy as np
     from pycocotools import mask as mask_utils
 
     from cablesort.dataset.sample import encode_mask
     from cablesort.grasp.inputs import read_rgb
     from cablesort.io import atomic_write_json, ensure_writable_dir, write_png
+    from cablesort.perception.instance import label_image
     from cablesort.perception.segmenter import get_segmenter
     from cablesort.viz import overlay_instances
 
@@ -168,8 +168,7 @@ def _cmd_segment(a: argparse.Namespace) -> None:
             continue
         insts = seg.predict(rgb)
         recs = []
-        labels = np.full(rgb.shape[:2], -1, np.int32)
-        for k, inst in enumerate(insts):
+        for inst in insts:
             rle = encode_mask(inst.mask)
             recs.append(
                 {
@@ -179,10 +178,11 @@ def _cmd_segment(a: argparse.Namespace) -> None:
                     "bbox": [round(float(v), 2) for v in mask_utils.toBbox(rle)],
                 }
             )
-            labels[inst.mask & (labels < 0)] = k
         stem = Path(path).stem
         atomic_write_json(out / f"{stem}.json", recs)
-        write_png(out / f"{stem}.overlay.png", overlay_instances(rgb, labels))
+        write_png(
+            out / f"{stem}.overlay.png", overlay_instances(rgb, label_image(insts, rgb.shape[:2]))
+        )
         print(f"{path}: {len(insts)} instances -> {out}/{stem}.json")
     if failed:
         raise CableSortError(f"{failed} of {len(a.images)} images could not be read")

@@ -33,11 +33,12 @@ def run_demo(
     """
     from cablesort.bench.table1 import run_trial
     from cablesort.grasp import Calibration, plan_grasp
+    from cablesort.perception.instance import label_image
     from cablesort.perception.segmenter import get_segmenter
     from cablesort.sim.scene import sample_scene
     from cablesort.sim.world import World
     from cablesort.structure import analyze
-    from cablesort.viz import overlay_plan
+    from cablesort.viz import overlay_instances, overlay_plan
 
     root = ensure_writable_dir(out)
     seg = get_segmenter(model, checkpoint)  # fail before any physics if the model is missing
@@ -51,12 +52,7 @@ def run_demo(
     write_png(root / "scene.png", rgb)
     inst = seg.predict(rgb)
     masks = [i.mask for i in inst]
-    label = np.full(rgb.shape[:2], -1, np.int32)
-    for k, m in enumerate(masks):
-        label[m] = k
-    from cablesort.viz import overlay_instances
-
-    write_png(root / "segmentation.png", overlay_instances(rgb, label))
+    write_png(root / "segmentation.png", overlay_instances(rgb, label_image(inst, rgb.shape[:2])))
     st = analyze(rgb, masks)
     plan = plan_grasp(st, Calibration(scene.camera.K, scene.camera.T_world_cam, 0.0))
     write_png(root / "plan.png", overlay_plan(rgb, st, plan))

@@ -337,7 +337,7 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
         _, (ri, ci) = ndimage.distance_transform_edt(~core[box], return_indices=True)
         sub, r = lab[box], rest[box]
         sub[r] = sub[ri[r], ci[r]]
-    lab = _absorb_small_pieces(lab, len(C), cfg.min_piece)
+    lab = _absorb_small_pieces(lab, cfg.min_piece)
     insts = []
     max_hw = cfg.max_half_width * w / cfg.width if cfg.max_half_width > 0 else np.inf
     for k in range(1, len(C) + 1):
@@ -358,11 +358,12 @@ def _half_width(mask: np.ndarray) -> float:
     return float(np.percentile(dt[crop > 0], 90))
 
 
-def _absorb_small_pieces(lab: np.ndarray, k: int, min_piece: int) -> np.ndarray:
+def _absorb_small_pieces(lab: np.ndarray, min_piece: int) -> np.ndarray:
     """Reassign connected pieces under ``min_piece`` px to the label they border most.
 
     Args:
-        lab: (H, W) int labels, 0 = background. k: Number of labels (unused, kept for clarity).
+        lab: (H, W) int labels, 0 = background.
+        min_piece: Smallest piece kept as it is, px.
     """
     import cv2
     from skimage.measure import label as cc_label

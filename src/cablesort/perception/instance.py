@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Instance", "instances_from_coco"]
+__all__ = ["Instance", "instances_from_coco", "label_image"]
 
 
 @dataclass(frozen=True)
@@ -40,3 +40,11 @@ def instances_from_coco(anns: list[dict[str, Any]]) -> list[Instance]:
         m = mask_utils.decode(rle).astype(bool)
         out.append(Instance(m, float(a.get("score", 1.0)), int(a.get("cable", -1))))
     return out
+
+
+def label_image(instances: list[Instance], shape: tuple[int, int]) -> np.ndarray:
+    """(H, W) int32 instance index per pixel, -1 for background; earlier instances win overlaps."""
+    lab = np.full(shape, -1, np.int32)
+    for k, inst in enumerate(instances):
+        lab[inst.mask & (lab < 0)] = k
+    return lab

@@ -154,7 +154,8 @@ def fastseg_loss(
     return fl + disc, fl, disc
 
 
-def _save(path: Path, obj: dict[str, Any]) -> None:
+def save_checkpoint(path: Path, obj: dict[str, Any]) -> None:
+    """``torch.save`` atomically (a crash never leaves a half-written checkpoint)."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     torch.save(obj, tmp)
     os.replace(tmp, path)
@@ -306,12 +307,12 @@ def train_model(
             log["val_inst_miou"] = miou
             if miou > best:
                 best = miou
-                _save(
+                save_checkpoint(
                     run / "best.pt",
                     adapter.checkpoint({**meta, "step": step, "val_inst_miou": miou}),
                 )
         if step % cfg.ckpt_every == 0 or step == cfg.steps:
-            _save(
+            save_checkpoint(
                 last,
                 {
                     "model": net.state_dict(),
