@@ -31,24 +31,18 @@ def run_demo(
     ``plan.png`` (Fig. 3 style: masks, centerlines, crossings, grasp points, tangents),
     ``grasp.png`` / ``lift.png`` / ``move.png`` (camera after each stage), ``demo.json``.
     """
-    from cablesort.bench.table1 import run_trial
+    from cablesort.bench.table1 import run_trial, settle_and_capture
     from cablesort.grasp import Calibration, plan_grasp
     from cablesort.perception.instance import label_image
     from cablesort.perception.segmenter import get_segmenter
     from cablesort.sim.scene import sample_scene
-    from cablesort.sim.world import World
     from cablesort.structure import analyze
     from cablesort.viz import overlay_instances, overlay_plan
 
     root = ensure_writable_dir(out)
     seg = get_segmenter(model, checkpoint)  # fail before any physics if the model is missing
     scene = sample_scene(seed)
-    with World(scene) as w:
-        w.settle()
-        rgb = w.render_rgb()
-        gt = w.render_segmentation()
-        d = w.data
-        state = (d.qpos.copy(), d.qvel.copy(), d.plastic.copy() if d.plastic.size else None)
+    rgb, gt, state = settle_and_capture(scene)
     write_png(root / "scene.png", rgb)
     inst = seg.predict(rgb)
     masks = [i.mask for i in inst]

@@ -35,6 +35,24 @@ PAPER_TABLE1 = {
 FLAGS = ("grasp", "lift", "move", "slip_disturb")
 
 
+def settle_and_capture(scene: Any) -> tuple[np.ndarray, np.ndarray, tuple]:
+    """Settle a scene without the robot; its camera image, true segmentation and pile state.
+
+    Returns:
+        (H, W, 3) uint8 RGB, (H, W) int32 cable index (-1 background), and (qpos, qvel, plastic)
+        to copy into a robot world.
+    """
+    from cablesort.sim.world import World
+
+    with World(scene) as w:
+        w.settle()
+        rgb = w.render_rgb()
+        seg = w.render_segmentation()
+        d = w.data
+        state = (d.qpos.copy(), d.qvel.copy(), d.plastic.copy() if d.plastic.size else None)
+    return rgb, seg, state
+
+
 def prepare_scene(seed: int) -> dict[str, Any]:
     """Settle, render and plan one scene without the robot.
 
@@ -44,16 +62,10 @@ def prepare_scene(seed: int) -> dict[str, Any]:
     """
     from cablesort.grasp import Calibration, plan_grasp
     from cablesort.sim.scene import sample_scene
-    from cablesort.sim.world import World
     from cablesort.structure import analyze
 
     scene = sample_scene(seed)
-    with World(scene) as w:
-        w.settle()
-        rgb = w.render_rgb()
-        seg = w.render_segmentation()
-        d = w.data
-        state = (d.qpos.copy(), d.qvel.copy(), d.plastic.copy() if d.plastic.size else None)
+    rgb, seg, state = settle_and_capture(scene)
     labels = [i for i in range(scene.n_cables) if (seg == i).any()]
     st = analyze(rgb, [seg == i for i in labels])
     plan = plan_grasp(st, Calibration(scene.camera.K, scene.camera.T_world_cam, 0.0))

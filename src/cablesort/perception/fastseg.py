@@ -232,24 +232,17 @@ class FastSeg:
         Raises:
             SpecError: missing or unreadable checkpoint.
         """
-        p = Path(path)
-        if not p.is_file():
-            raise SpecError("--checkpoint", f"no such file: {p}")
-        try:
-            ck = torch.load(p, map_location="cpu", weights_only=False)
+        from cablesort.perception.checkpoint import load_checkpoint
+
+        def build(d: dict[str, Any]) -> tuple[FastSegCfg, FastSegNet]:
             cfg = FastSegCfg(
-                **{
-                    **ck["cfg"],
-                    "channels": tuple(ck["cfg"]["channels"]),
-                    "post": PostFilterCfg(**ck["cfg"]["post"]),
-                }
+                **{**d, "channels": tuple(d["channels"]), "post": PostFilterCfg(**d["post"])}
             )
-            net = FastSegNet(cfg)
-            net.load_state_dict(ck["model"])
-        except Exception as e:  # noqa: BLE001 - any corrupt file is one clear error
-            raise SpecError("--checkpoint", f"cannot load {p}: {e}") from None
+            return cfg, FastSegNet(cfg)
+
+        cfg, net, meta = load_checkpoint(path, build)
         # channels-last runs the convolutions ~30 % faster on the CPU (104 -> 75 ms at 640x480)
-        return cls(net.to(memory_format=torch.channels_last), cfg, ck.get("meta", {}))
+        return cls(net.to(memory_format=torch.channels_last), cfg, meta)
 
     def state(self, meta: dict[str, Any]) -> dict[str, Any]:
         """Checkpoint dict (weights, config, metadata)."""

@@ -127,17 +127,14 @@ class Mask2Former:
         Raises:
             SpecError: missing or unreadable checkpoint.
         """
-        p = Path(path)
-        if not p.is_file():
-            raise SpecError("--checkpoint", f"no such file: {p}")
-        try:
-            ck = torch.load(p, map_location="cpu", weights_only=False)
-            cfg = _cfg_from_dict(ck["cfg"])
-            net = build_model(cfg)
-            net.load_state_dict(ck["model"])
-        except Exception as e:  # noqa: BLE001 - any corrupt file is one clear error
-            raise SpecError("--checkpoint", f"cannot load {p}: {e}") from None
-        return cls(net, cfg, ck.get("meta", {}))
+        from cablesort.perception.checkpoint import load_checkpoint
+
+        def build(d: dict[str, Any]) -> tuple[Mask2FormerCfg, torch.nn.Module]:
+            cfg = _cfg_from_dict(d)
+            return cfg, build_model(cfg)
+
+        cfg, net, meta = load_checkpoint(path, build)
+        return cls(net, cfg, meta)
 
     def state(self, meta: dict[str, Any]) -> dict[str, Any]:
         """Checkpoint dict (weights, config, metadata)."""

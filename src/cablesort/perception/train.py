@@ -14,7 +14,6 @@ same RUN resumes from ``last.pt``.
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +24,7 @@ import numpy as np
 import torch
 
 from cablesort.errors import SpecError
+from cablesort.perception.checkpoint import save_checkpoint
 from cablesort.perception.fastseg import (
     FastSeg,
     FastSegCfg,
@@ -152,13 +152,6 @@ def fastseg_loss(
         discriminative_loss(emb[b], y_half[b], cfg.delta_v, cfg.delta_d) for b in range(len(y))
     ) / len(y)
     return fl + disc, fl, disc
-
-
-def save_checkpoint(path: Path, obj: dict[str, Any]) -> None:
-    """``torch.save`` atomically (a crash never leaves a half-written checkpoint)."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
 
 
 def evaluate(seg: FastSeg, items) -> float:

@@ -119,7 +119,7 @@ def tune_fastseg(
     best["cfg"] = make(cur)
     tuned = FastSeg(seg.net, best.pop("cfg"), seg.meta)
     meta = {**seg.meta, "tuned_on": [hold[0][2], hold[-1][2]], "tuned": dict(best)}
-    from cablesort.perception.train import save_checkpoint
+    from cablesort.perception.checkpoint import save_checkpoint
 
     save_checkpoint(Path(out), tuned.state(meta))
     return best
