@@ -93,3 +93,55 @@ def test_shipped_checkpoint_loads_and_finds_cables(samples):
     fg = np.logical_or.reduce([p.mask for p in pred])
     true_fg = s.seg >= 0
     assert (fg & true_fg).sum() / (fg | true_fg).sum() > 0.6  # 0.77 for this test scene
+
+
+def test_context_level_starts_as_the_network_it_extends(tmp_path):
+    """A checkpoint without context levels starts a deeper net unchanged (zero residual); the
+    reverse, and a file that is not a checkpoint, are one-line errors."""
+    from cablesort.errors import SpecError
+    from cablesort.perception.fastseg import FastSegNet
+    from cablesort.perception.train import init_weights
+
+    torch.manual_seed(0)
+    base = FastSegNet(FastSegCfg(channels=(8, 16, 24))).eval()
+    for p in base.parameters():  # not the default init: the check must see every weight
+        p.data.normal_(0, 0.3)
+    torch.save({"model": base.state_dict()}, tmp_path / "base.pt")
+    deep = FastSegNet(FastSegCfg(channels=(8, 16, 24), deep_channels=(32, 40))).eval()
+    fresh = init_weights(deep, tmp_path / "base.pt")
+    assert fresh and all(k.startswith(("deep.", "deep_up.")) for k in fresh)
+    x = torch.randn(1, 3, 96, 128)
+    with torch.no_grad():
+        (fa, ea), (fb, eb) = base(x), deep(x)
+    assert torch.allclose(fa, fb, atol=1e-5) and torch.allclose(ea, eb, atol=1e-5)
+    # the residual does learn: one step moves the output
+    opt = torch.optim.SGD(deep.parameters(), lr=0.1)
+    deep.train()
+    deep(x)[0].mean().backward()
+    opt.step()
+    with torch.no_grad():
+        assert not torch.allclose(deep.eval()(x)[0], fa, atol=1e-4)
+    torch.save({"model": deep.state_dict()}, tmp_path / "deep.pt")
+    with pytest.raises(SpecError, match="^--init: .* weights this network lacks"):
+        init_weights(FastSegNet(FastSegCfg(channels=(8, 16, 24))), tmp_path / "deep.pt")
+    (tmp_path / "junk.pt").write_bytes(b"x")
+    with pytest.raises(SpecError, match="^--init: cannot start from"):
+        init_weights(base, tmp_path / "junk.pt")
+
+
+def test_new_run_starts_from_init_weights(tiny_data, tmp_path):
+    from cablesort.perception.fastseg import FastSegNet
+
+    small = FastSegCfg(width=160, channels=(8, 16, 24))
+    torch.save({"model": FastSegNet(small).state_dict()}, tmp_path / "base.pt")
+    deeper = FastSegCfg(width=160, channels=(8, 16, 24), deep_channels=(32,))
+    cfg = TrainCfg(steps=2, batch=1, val_frac=0.34, val_every=2, ckpt_every=2)
+    train_fastseg(tiny_data / "ds", tmp_path / "run", cfg, deeper, False, tmp_path / "base.pt")
+    seg = FastSeg.from_checkpoint(tmp_path / "run" / "best.pt")
+    assert seg.cfg.deep_channels == (32,)
+    assert seg.meta["init"]["from"] == str(tmp_path / "base.pt")
+    assert seg.meta["init"]["fresh"] == ["deep.0.0", "deep.0.1", "deep.0.3", "deep.0.4"] + [
+        "deep_up.0.0",
+        "deep_up.0.1",
+        "deep_up.0.3",
+    ]

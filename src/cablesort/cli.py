@@ -116,14 +116,21 @@ def _cmd_train(a: argparse.Namespace) -> None:
 
     if a.device != "cpu":
         raise CableSortError(f"--device: only 'cpu' is wired for {a.model}, got {a.device!r}")
-    adapter = make_adapter(a.model)
+    model_cfg = None
+    if a.deep_channels:
+        if a.model != "fastseg":
+            raise CableSortError("--deep-channels: fastseg only")
+        from cablesort.perception.fastseg import FastSegCfg
+
+        model_cfg = FastSegCfg(deep_channels=tuple(a.deep_channels))
+    adapter = make_adapter(a.model, model_cfg)
     cfg = TrainCfg(
         steps=a.steps,
         batch=a.batch,
         lr=a.lr or adapter.default_lr,
         threads=a.threads or torch.get_num_threads(),
     )
-    log = train_model(adapter, a.data, a.out, cfg)
+    log = train_model(adapter, a.data, a.out, cfg, init=a.init)
     print(f"trained to step {log.get('step')}: {log} -> {a.out}/best.pt, {a.out}/last.pt")
 
 
@@ -313,6 +320,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tr.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all)")
     tr.add_argument("--device", default="cpu", help="cpu (yolov8-seg also takes a CUDA index)")
+    tr.add_argument(
+        "--init",
+        default=None,
+        help="start a new run from this checkpoint's weights (fastseg, mask2former); "
+        "layers it lacks start fresh",
+    )
+    tr.add_argument(
+        "--deep-channels",
+        type=int,
+        nargs="+",
+        default=None,
+        help="fastseg: channels of extra coarse context levels (e.g. 160)",
+    )
     tr.set_defaults(func=_cmd_train)
 
     de = sub.add_parser(

@@ -45,6 +45,10 @@ class FastSegCfg:
         width: Network input width, px (height follows the image aspect, multiple of 32); the
             embedding is predicted at half of it, the foreground at all of it.
         channels: Encoder channels per level (the first level runs at half resolution).
+        deep_channels: Channels of extra, coarser context levels below the last one (each
+            halves the resolution again). Each joins the level above through a residual whose
+            last convolution starts at zero, so a checkpoint without them loads and starts
+            unchanged (``FastSegNet.load_state_dict(..., strict=False)``).
         full_channels: Channels of the full-resolution foreground branch.
         embed_dim: Instance embedding size.
         delta_v: Pull margin of the embedding loss (and the grouping radius at inference).
@@ -62,6 +66,7 @@ class FastSegCfg:
 
     width: int = 640
     channels: tuple[int, ...] = (16, 32, 64, 96)
+    deep_channels: tuple[int, ...] = ()
     full_channels: int = 8
     embed_dim: int = 6
     delta_v: float = 0.5
@@ -89,6 +94,19 @@ def _block(cin: int, cout: int) -> nn.Sequential:
     )
 
 
+def _residual(cin: int, cout: int) -> nn.Sequential:
+    """A residual branch whose output starts at zero (its last convolution is zero)."""
+    last = nn.Conv2d(cout, cout, 3, padding=1)
+    nn.init.zeros_(last.weight)
+    nn.init.zeros_(last.bias)
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 3, padding=1, bias=False),
+        nn.GroupNorm(4, cout),
+        nn.ReLU(inplace=True),
+        last,
+    )
+
+
 class FastSegNet(nn.Module):
     """(B, 3, H, W) → foreground logits (B, H, W) and embeddings (B, D, H/2, W/2)."""
 
@@ -98,6 +116,13 @@ class FastSegNet(nn.Module):
         self.enc = nn.ModuleList([_block(3 if i == 0 else ch[i - 1], c) for i, c in enumerate(ch)])
         self.up = nn.ModuleList([_block(ch[i + 1] + ch[i], ch[i]) for i in range(len(ch) - 1)])
         self.emb = nn.Conv2d(ch[0], cfg.embed_dim, 1)
+        dch = (ch[-1], *cfg.deep_channels)
+        self.deep = nn.ModuleList(
+            [_block(dch[i], dch[i + 1]) for i in range(len(cfg.deep_channels))]
+        )
+        self.deep_up = nn.ModuleList(
+            [_residual(dch[i + 1] + dch[i], dch[i]) for i in range(len(cfg.deep_channels))]
+        )
         self.full = nn.Sequential(
             nn.Conv2d(3, fc, 3, padding=1, bias=False), nn.GroupNorm(4, fc), nn.ReLU(inplace=True)
         )
@@ -115,6 +140,8 @@ class FastSegNet(nn.Module):
         for i, blk in enumerate(self.enc):
             x = blk(x if i == 0 else F.max_pool2d(x, 2))
             skips.append(x)
+        if len(self.deep):
+            x = self._context(x)
         for i in reversed(range(len(self.up))):
             x = F.interpolate(x, size=skips[i].shape[-2:], mode="bilinear", align_corners=False)
             x = self.up[i](torch.cat([x, skips[i]], dim=1))
@@ -123,6 +150,17 @@ class FastSegNet(nn.Module):
         )
         fg = self.fg(torch.cat([up, self.full(img)], dim=1))[:, 0]
         return fg, self.emb(x)
+
+    def _context(self, x: torch.Tensor) -> torch.Tensor:
+        """The deepest encoder features (B, C, h, w) refined by the coarser context levels."""
+        feats = [x]
+        for blk in self.deep:
+            feats.append(blk(F.max_pool2d(feats[-1], 2)))
+        y = feats[-1]
+        for i in reversed(range(len(self.deep))):
+            up = F.interpolate(y, size=feats[i].shape[-2:], mode="bilinear", align_corners=False)
+            y = feats[i] + self.deep_up[i](torch.cat([up, feats[i]], dim=1))
+        return y
 
 
 def discriminative_loss(
@@ -236,7 +274,12 @@ class FastSeg:
 
         def build(d: dict[str, Any]) -> tuple[FastSegCfg, FastSegNet]:
             cfg = FastSegCfg(
-                **{**d, "channels": tuple(d["channels"]), "post": PostFilterCfg(**d["post"])}
+                **{
+                    **d,
+                    "channels": tuple(d["channels"]),
+                    "deep_channels": tuple(d.get("deep_channels", ())),
+                    "post": PostFilterCfg(**d["post"]),
+                }
             )
             return cfg, FastSegNet(cfg)
 

@@ -43,6 +43,7 @@ __all__ = [
     "make_adapter",
     "train_model",
     "train_fastseg",
+    "init_weights",
 ]
 
 
@@ -231,9 +232,32 @@ def train_fastseg(
     cfg: TrainCfg | None = None,
     model_cfg: FastSegCfg | None = None,
     progress: bool = True,
+    init: str | Path | None = None,
 ) -> dict[str, Any]:
-    """Train (or resume) fastseg; returns the final log entry."""
-    return train_model(FastSegAdapter(model_cfg), data, run, cfg, progress)
+    """Train (or resume) fastseg; returns the final log entry (``init``: see train_model)."""
+    return train_model(FastSegAdapter(model_cfg), data, run, cfg, progress, init)
+
+
+def init_weights(net: torch.nn.Module, path: str | Path) -> list[str]:
+    """Start ``net`` from a checkpoint's weights (a model checkpoint or a run's ``last.pt``).
+
+    Layers the checkpoint lacks (e.g. a context level added since) keep their fresh
+    initialisation; they are returned.
+
+    Raises:
+        SpecError: missing/unreadable file, or weights this network has no place for.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise SpecError("--init", f"no such file: {p}")
+    try:
+        state = torch.load(p, map_location="cpu", weights_only=False)["model"]
+        missing, unexpected = net.load_state_dict(state, strict=False)
+    except Exception as e:  # noqa: BLE001 - a wrong file is one clear error
+        raise SpecError("--init", f"cannot start from {p}: {e}") from None
+    if unexpected:
+        raise SpecError("--init", f"{p} has weights this network lacks: {unexpected[:3]}")
+    return list(missing)
 
 
 def train_model(
@@ -242,8 +266,13 @@ def train_model(
     run: str | Path,
     cfg: TrainCfg | None = None,
     progress: bool = True,
+    init: str | Path | None = None,
 ) -> dict[str, Any]:
-    """Train (or resume from ``RUN/last.pt``) any adapter's model; returns the last log entry."""
+    """Train (or resume from ``RUN/last.pt``) any adapter's model; returns the last log entry.
+
+    ``init``: a checkpoint to start a *new* run from (ignored when ``RUN/last.pt`` exists; the
+    learning-rate schedule starts afresh).
+    """
     cfg = cfg or TrainCfg()
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
@@ -266,6 +295,12 @@ def train_model(
         "holdout_seeds": [val_items[0][2], val_items[-1][2]],
     }
     last = run / "last.pt"
+    if init is not None and not last.is_file():
+        fresh = init_weights(net, init)
+        meta["init"] = {
+            "from": str(init),
+            "fresh": sorted({k.rsplit(".", 1)[0] for k in fresh}),
+        }
     if last.is_file():
         ck = torch.load(last, map_location="cpu", weights_only=False)
         net.load_state_dict(ck["model"])
