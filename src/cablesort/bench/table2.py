@@ -24,7 +24,7 @@ import numpy as np
 from cablesort.errors import CableSortError, SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir
 from cablesort.perception.instance import instances_from_coco
-from cablesort.perception.metrics import aggregate, score_image
+from cablesort.perception.metrics import aggregate, grouping_bound, score_image
 
 __all__ = ["PAPER_TABLE2", "bench_table2", "format_table2"]
 
@@ -110,7 +110,7 @@ def bench_table2(
         except CableSortError as e:
             summary[name] = {"error": str(e)}
             continue
-        scores, dets, secs, errors = [], [], [], []
+        scores, bound, dets, secs, errors = [], [], [], [], []
         for path, anns, img_id in items:
             rgb = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1].copy()
             t0 = time.perf_counter()
@@ -122,9 +122,9 @@ def bench_table2(
             secs.append(time.perf_counter() - t0)
             if img_id in panels:
                 panels[img_id][name] = _fig3_panel(rgb, [p.mask for p in pred], path, name)
-            scores.append(
-                score_image([p.mask for p in pred], [g.mask for g in instances_from_coco(anns)])
-            )
+            masks, gt = [p.mask for p in pred], [g.mask for g in instances_from_coco(anns)]
+            scores.append(score_image(masks, gt))
+            bound.append(score_image(grouping_bound(masks, gt), gt))
             for p in pred:
                 dets.append(
                     {
@@ -139,6 +139,8 @@ def bench_table2(
             "sem_iou": round(s.sem_iou, 4),
             "inst_miou": round(s.inst_miou, 4),
             "f1": round(s.f1, 4),
+            # diagnostic: InstmIoU of this foreground under ideal grouping (metrics.grouping_bound)
+            "inst_miou_ideal_grouping": round(aggregate(bound).inst_miou, 4),
             "ap": round(_coco_ap(data, dets, [i for *_, i in items]), 4),
             "fps": round(1.0 / float(np.mean(secs[1:] or secs)), 2),
             "n_images": len(items),
@@ -206,4 +208,9 @@ def format_table2(summary: dict[str, Any]) -> str:
                 f"  {k:<12} {s['sem_iou']:.2f}    {s['inst_miou']:.2f}     {s['f1']:.2f}"
                 f"   {s['ap']:.2f}  {s['fps']:.2f}  (n={s['n_images']}, {s['hardware']})"
             )
+            if "inst_miou_ideal_grouping" in s:
+                lines.append(
+                    f"  {'':<12} InstmIoU with ideal grouping of its foreground: "
+                    f"{s['inst_miou_ideal_grouping']:.2f}"
+                )
     return "\n".join(lines)

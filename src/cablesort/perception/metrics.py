@@ -5,6 +5,10 @@
 - InstmIoU: predicted and true instances matched one-to-one by mask IoU (Hungarian); the mean
   IoU over all true instances, an unmatched true instance counting 0.
 - F1: detection F1 with one-to-one matches at IoU >= 0.5 (the paper does not define its F1).
+
+Diagnostic (not in the paper): :func:`grouping_bound` splits a model's errors into foreground
+errors and grouping errors: the InstmIoU its predicted foreground would reach with a perfect
+split into instances.
 """
 
 from __future__ import annotations
@@ -14,7 +18,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-__all__ = ["iou_matrix", "ImageScore", "score_image", "SegScores", "aggregate"]
+__all__ = [
+    "iou_matrix",
+    "ImageScore",
+    "score_image",
+    "SegScores",
+    "aggregate",
+    "grouping_bound",
+]
 
 
 def iou_matrix(pred: list[np.ndarray], gt: list[np.ndarray]) -> np.ndarray:
@@ -92,3 +103,28 @@ def aggregate(scores: list[ImageScore]) -> SegScores:
         rec,
         len(scores),
     )
+
+
+def grouping_bound(pred: list[np.ndarray], gt: list[np.ndarray]) -> list[np.ndarray]:
+    """The predicted foreground (union of ``pred``, (H, W) bool masks) split by the truth: each
+    predicted pixel goes to the true instance it lies on, a pixel off every true instance to the
+    nearest one. Scored with :func:`score_image`, it gives the InstmIoU of this foreground under
+    ideal grouping, so ``bound - actual`` is what grouping loses and ``1 - bound`` what the
+    foreground loses.
+
+    Returns:
+        One (H, W) bool mask per true instance (empty list when there is none).
+    """
+    if not gt:
+        return []
+    if not pred:
+        return [np.zeros_like(g) for g in gt]
+    from scipy import ndimage
+
+    fg = np.logical_or.reduce(pred)
+    lab = np.zeros(fg.shape, np.int32)
+    for k, g in enumerate(gt, start=1):
+        lab[g] = k
+    _, (ri, ci) = ndimage.distance_transform_edt(lab == 0, return_indices=True)
+    near = lab[ri, ci]
+    return [fg & (near == k) for k in range(1, len(gt) + 1)]
