@@ -67,6 +67,9 @@ def test_grouping_bound_separates_grouping_from_foreground_errors():
     fat = [bar(4, 10, 5, 55), B]
     s = aggregate([score_image(grouping_bound(fat, [A, B]), [A, B])])
     assert s.inst_miou == pytest.approx((250 / 300 + 1.0) / 2)
+    # a blob far from every cable is a false positive, not a grouping loss
+    blob = [A, B, bar(15, 20, 20, 30)]
+    assert aggregate([score_image(grouping_bound(blob, [A, B]), [A, B])]).inst_miou == 1.0
     # nothing predicted: bound 0; no truth: nothing to score
     assert aggregate([score_image(grouping_bound([], [A]), [A])]).inst_miou == 0.0
     assert grouping_bound([A], []) == []

@@ -210,7 +210,7 @@ def format_table2(summary: dict[str, Any]) -> str:
             )
             if "inst_miou_ideal_grouping" in s:
                 lines.append(
-                    f"  {'':<12} InstmIoU with ideal grouping of its foreground: "
+                    f"  {'':<12} InstmIoU if its foreground were grouped ideally: "
                     f"{s['inst_miou_ideal_grouping']:.2f}"
                 )
     return "\n".join(lines)

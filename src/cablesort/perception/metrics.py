@@ -106,11 +106,13 @@ def aggregate(scores: list[ImageScore]) -> SegScores:
 
 
 def grouping_bound(pred: list[np.ndarray], gt: list[np.ndarray]) -> list[np.ndarray]:
-    """The predicted foreground (union of ``pred``, (H, W) bool masks) split by the truth: each
-    predicted pixel goes to the true instance it lies on, a pixel off every true instance to the
-    nearest one. Scored with :func:`score_image`, it gives the InstmIoU of this foreground under
-    ideal grouping, so ``bound - actual`` is what grouping loses and ``1 - bound`` what the
-    foreground loses.
+    """The predicted foreground (union of ``pred``, (H, W) bool masks) grouped by the truth:
+    each predicted pixel goes to the true instance it lies on; a pixel off every true instance
+    goes to the nearest one if its connected foreground piece touches a true instance, and is
+    left out (a separate false positive, which InstmIoU does not count) if not. Scored with
+    :func:`score_image` it gives the InstmIoU of this foreground under ideal grouping: about
+    ``ideal - actual`` is lost to grouping and ``1 - ideal`` to the foreground. (Not a strict
+    bound: a model that cuts a fringe off into its own instance can score slightly above it.)
 
     Returns:
         One (H, W) bool mask per true instance (empty list when there is none).
@@ -125,6 +127,10 @@ def grouping_bound(pred: list[np.ndarray], gt: list[np.ndarray]) -> list[np.ndar
     lab = np.zeros(fg.shape, np.int32)
     for k, g in enumerate(gt, start=1):
         lab[g] = k
+    pieces, n = ndimage.label(fg, structure=np.ones((3, 3)))
+    touching = np.zeros(n + 1, bool)
+    touching[np.unique(pieces[fg & (lab > 0)])] = True
+    fg &= touching[pieces]
     _, (ri, ci) = ndimage.distance_transform_edt(lab == 0, return_indices=True)
     near = lab[ri, ci]
     return [fg & (near == k) for k in range(1, len(gt) + 1)]
