@@ -146,3 +146,14 @@ def test_new_run_starts_from_init_weights(tiny_data, tmp_path):
         "deep_up.0.1",
         "deep_up.0.3",
     ]
+
+
+def test_sparse_bilinear_read_matches_cv2_resize():
+    import cv2
+
+    from cablesort.perception.fastseg import _sample_bilinear
+
+    emb = np.random.default_rng(0).normal(size=(6, 30, 40)).astype(np.float32)
+    up = cv2.resize(np.ascontiguousarray(emb.transpose(1, 2, 0)), (80, 60), cv2.INTER_LINEAR)
+    r, c = np.nonzero(np.random.default_rng(1).uniform(size=(60, 80)) < 0.3)
+    assert np.allclose(_sample_bilinear(emb, r, c, (60, 80)), up[r, c], atol=1e-5)

@@ -345,7 +345,6 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
     ``core_threshold`` 0 every foreground pixel is assigned by its embedding.
     """
     import cv2
-    from scipy import ndimage
 
     h, w = fg.shape
     fg_lo = cv2.resize(fg, (emb.shape[2], emb.shape[1]), interpolation=cv2.INTER_AREA)
@@ -362,17 +361,17 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
         core = inner & (fg > cfg.core_threshold)
         if not core.any():
             core = on
-    up = cv2.resize(np.ascontiguousarray(emb.transpose(1, 2, 0)), (w, h), cv2.INTER_LINEAR)
-    E = up.reshape(h, w, -1)[core]  # (n, D)
+    E = _sample_bilinear(emb, *np.nonzero(core), (h, w))  # (n, D)
     lab = np.zeros((h, w), np.int32)
     lab[core] = 1 + np.linalg.norm(E[:, None, :] - C[None], axis=2).argmin(axis=1)
     rest = on & ~core
-    if rest.any():  # nearest core pixel, inside the foreground's bounding box
-        rows, cols = np.flatnonzero(on.any(axis=1)), np.flatnonzero(on.any(axis=0))
-        box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
-        _, (ri, ci) = ndimage.distance_transform_edt(~core[box], return_indices=True)
-        sub, r = lab[box], rest[box]
-        sub[r] = sub[ri[r], ci[r]]
+    if rest.any():  # label of the nearest core pixel (OpenCV's 5x5 L2 approximation)
+        _, near = cv2.distanceTransformWithLabels(
+            (~core).astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
+        )
+        lut = np.zeros(int(near.max()) + 1, np.int32)  # each core pixel has its own index
+        lut[near[core]] = lab[core]
+        lab[rest] = lut[near[rest]]
     lab = _absorb_small_pieces(lab, cfg.min_piece)
     insts = []
     max_hw = cfg.max_half_width * w / cfg.width if cfg.max_half_width > 0 else np.inf
@@ -381,6 +380,24 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
         if m.any() and _half_width(m) <= max_hw:
             insts.append(Instance(m, float(fg[m].mean())))
     return postfilter(insts, cfg.post)
+
+
+def _sample_bilinear(
+    emb: np.ndarray, rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]
+) -> np.ndarray:
+    """Embeddings (D, h, w) bilinearly upsampled to ``shape`` (H, W), read only at the given
+    full-resolution pixels (pixel centres aligned, as ``cv2.resize``); returns (n, D). Reading
+    a few thousand pixels is ~2 ms cheaper than upsampling all of them."""
+    D, h, w = emb.shape
+    y = np.clip((rows + 0.5) * (h / shape[0]) - 0.5, 0, h - 1)
+    x = np.clip((cols + 0.5) * (w / shape[1]) - 0.5, 0, w - 1)
+    y0, x0 = np.minimum(y.astype(np.int64), h - 2), np.minimum(x.astype(np.int64), w - 2)
+    fy, fx = (y - y0)[:, None].astype(np.float32), (x - x0)[:, None].astype(np.float32)
+    e = emb.reshape(D, -1).T  # (h*w, D)
+    i = y0 * w + x0
+    top = e[i] * (1 - fx) + e[i + 1] * fx
+    bot = e[i + w] * (1 - fx) + e[i + w + 1] * fx
+    return top * (1 - fy) + bot * fy
 
 
 def _half_width(mask: np.ndarray) -> float:
