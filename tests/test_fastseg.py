@@ -64,6 +64,9 @@ def test_tiny_training_lowers_the_loss_and_checkpoints_round_trip(tiny_data):
     assert s["n_images"] == 3 and s["fps"] > 0
     assert all(0.0 <= s[k] <= 1.0 for k in ("sem_iou", "inst_miou", "f1", "ap"))
     assert 0.0 <= s["inst_miou_ideal_grouping"] <= 1.0
+    # a model that cannot load (here: a missing checkpoint) keeps the row measured before
+    again = bench_table2(tiny_data / "ds", tiny_data / "t2", [("fastseg", "/nonexistent.pt")])
+    assert again["fastseg"] == s
     fig3 = (tiny_data / "t2" / "fig3").glob("*.png")
     figs = sorted(f for f in fig3 if f.stem.isdigit())  # Fig. 3 grids: ground truth + the model
     assert len(figs) == 3

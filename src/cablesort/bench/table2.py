@@ -7,7 +7,7 @@ For the first ``figures`` images, Fig. 3-style panels (masks, centerlines, cross
 grasp points as yellow circles and their tangents in red) are drawn for the ground truth and for
 every model, side by side: ``DIR/fig3/<image id>.png``. A model that fails on an image counts
 that image as empty (its error is kept in the summary); a model that cannot load is reported
-and skipped.
+and skipped (a row an earlier run measured for it, e.g. from the YOLO venv, is kept).
 """
 
 from __future__ import annotations
@@ -108,6 +108,8 @@ def bench_table2(
         try:
             seg = get_segmenter(name, ckpt)
         except CableSortError as e:
+            if "error" not in summary.get(name, {"error": ""}):
+                continue  # keep the row an earlier run (e.g. another venv) measured
             summary[name] = {"error": str(e)}
             continue
         scores, bound, dets, secs, errors = [], [], [], [], []
