@@ -7,7 +7,7 @@ import pytest
 
 from cablesort.errors import SpecError
 from cablesort.perception import Instance
-from cablesort.perception.metrics import aggregate, grouping_bound, score_image
+from cablesort.perception.metrics import aggregate, ideal_grouping, score_image
 from cablesort.perception.segmenter import PostFilterCfg, get_segmenter, postfilter
 
 
@@ -56,23 +56,23 @@ def test_empty():
     assert s.sem_iou == 0.0 and s.precision == 0.0
 
 
-def test_grouping_bound_separates_grouping_from_foreground_errors():
+def test_ideal_grouping_separates_grouping_from_foreground_errors():
     # merged but pixel-perfect foreground: grouping loses everything lost, the bound is 1
     merged = [A | B]
-    assert aggregate([score_image(grouping_bound(merged, [A, B]), [A, B])]).inst_miou == 1.0
+    assert aggregate([score_image(ideal_grouping(merged, [A, B]), [A, B])]).inst_miou == 1.0
     # split cable: also a pure grouping error
     split = [bar(5, 10, 5, 30), bar(5, 10, 30, 55)]
-    assert aggregate([score_image(grouping_bound(split, [A]), [A])]).inst_miou == 1.0
+    assert aggregate([score_image(ideal_grouping(split, [A]), [A])]).inst_miou == 1.0
     # a row too many on A (next to A, nearer A than B): a foreground error, A's IoU 250/300
     fat = [bar(4, 10, 5, 55), B]
-    s = aggregate([score_image(grouping_bound(fat, [A, B]), [A, B])])
+    s = aggregate([score_image(ideal_grouping(fat, [A, B]), [A, B])])
     assert s.inst_miou == pytest.approx((250 / 300 + 1.0) / 2)
     # a blob far from every cable is a false positive, not a grouping loss
     blob = [A, B, bar(15, 20, 20, 30)]
-    assert aggregate([score_image(grouping_bound(blob, [A, B]), [A, B])]).inst_miou == 1.0
+    assert aggregate([score_image(ideal_grouping(blob, [A, B]), [A, B])]).inst_miou == 1.0
     # nothing predicted: bound 0; no truth: nothing to score
-    assert aggregate([score_image(grouping_bound([], [A]), [A])]).inst_miou == 0.0
-    assert grouping_bound([A], []) == []
+    assert aggregate([score_image(ideal_grouping([], [A]), [A])]).inst_miou == 0.0
+    assert ideal_grouping([A], []) == []
 
 
 def test_postfilter_confidence_area_and_duplicates():

@@ -24,7 +24,7 @@ import numpy as np
 from cablesort.errors import CableSortError, SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir
 from cablesort.perception.instance import instances_from_coco
-from cablesort.perception.metrics import aggregate, grouping_bound, score_image
+from cablesort.perception.metrics import aggregate, ideal_grouping, score_image
 
 __all__ = ["PAPER_TABLE2", "bench_table2", "format_table2"]
 
@@ -112,7 +112,7 @@ def bench_table2(
                 continue  # keep the row an earlier run (e.g. another venv) measured
             summary[name] = {"error": str(e)}
             continue
-        scores, bound, dets, secs, errors = [], [], [], [], []
+        scores, ideal, dets, secs, errors = [], [], [], [], []
         for path, anns, img_id in items:
             rgb = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1].copy()
             t0 = time.perf_counter()
@@ -126,7 +126,7 @@ def bench_table2(
                 panels[img_id][name] = _fig3_panel(rgb, [p.mask for p in pred], path, name)
             masks, gt = [p.mask for p in pred], [g.mask for g in instances_from_coco(anns)]
             scores.append(score_image(masks, gt))
-            bound.append(score_image(grouping_bound(masks, gt), gt))
+            ideal.append(score_image(ideal_grouping(masks, gt), gt))
             for p in pred:
                 dets.append(
                     {
@@ -141,8 +141,8 @@ def bench_table2(
             "sem_iou": round(s.sem_iou, 4),
             "inst_miou": round(s.inst_miou, 4),
             "f1": round(s.f1, 4),
-            # diagnostic: InstmIoU of this foreground under ideal grouping (metrics.grouping_bound)
-            "inst_miou_ideal_grouping": round(aggregate(bound).inst_miou, 4),
+            # diagnostic: InstmIoU of this foreground under ideal grouping (metrics.ideal_grouping)
+            "inst_miou_ideal_grouping": round(aggregate(ideal).inst_miou, 4),
             "ap": round(_coco_ap(data, dets, [i for *_, i in items]), 4),
             "fps": round(1.0 / float(np.mean(secs[1:] or secs)), 2),
             "n_images": len(items),

@@ -6,7 +6,7 @@
   IoU over all true instances, an unmatched true instance counting 0.
 - F1: detection F1 with one-to-one matches at IoU >= 0.5 (the paper does not define its F1).
 
-Diagnostic (not in the paper): :func:`grouping_bound` splits a model's errors into foreground
+Diagnostic (not in the paper): :func:`ideal_grouping` splits a model's errors into foreground
 errors and grouping errors: the InstmIoU its predicted foreground would reach with a perfect
 split into instances.
 """
@@ -24,7 +24,7 @@ __all__ = [
     "score_image",
     "SegScores",
     "aggregate",
-    "grouping_bound",
+    "ideal_grouping",
 ]
 
 
@@ -105,7 +105,7 @@ def aggregate(scores: list[ImageScore]) -> SegScores:
     )
 
 
-def grouping_bound(pred: list[np.ndarray], gt: list[np.ndarray]) -> list[np.ndarray]:
+def ideal_grouping(pred: list[np.ndarray], gt: list[np.ndarray]) -> list[np.ndarray]:
     """The predicted foreground (union of ``pred``, (H, W) bool masks) grouped by the truth:
     each predicted pixel goes to the true instance it lies on; a pixel off every true instance
     goes to the nearest one if its connected foreground piece touches a true instance, and is
