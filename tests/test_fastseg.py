@@ -160,3 +160,46 @@ def test_sparse_bilinear_read_matches_cv2_resize():
     up = cv2.resize(np.ascontiguousarray(emb.transpose(1, 2, 0)), (80, 60), cv2.INTER_LINEAR)
     r, c = np.nonzero(np.random.default_rng(1).uniform(size=(60, 80)) < 0.3)
     assert np.allclose(_sample_bilinear(emb, r, c, (60, 80)), up[r, c], atol=1e-5)
+
+
+def test_lovasz_hinge_is_twice_the_iou_loss_at_unit_margin_predictions():
+    """At logits ±1 a right pixel has hinge error 0 and a wrong one 2, so the Lovász extension
+    of the Jaccard loss is exactly 2 (1 − IoU); a margin ≥ 1 everywhere right costs nothing."""
+    from cablesort.perception.train import lovasz_hinge
+
+    rng = np.random.default_rng(0)
+    gt = torch.from_numpy(rng.uniform(size=(2, 12, 16)) < 0.3).float()
+    pred = gt.clone()
+    pred[0, :3] = 1 - pred[0, :3]  # some wrong rows in image 0
+    pred[1, :, 5] = 1.0  # a false-positive column in image 1
+    logits = 2 * pred - 1
+    iou = [float((p * g).sum() / ((p + g) > 0).sum()) for p, g in zip(pred, gt, strict=True)]
+    expect = np.mean([2 * (1 - i) for i in iou])
+    assert lovasz_hinge(logits, gt).item() == pytest.approx(expect, rel=1e-5)
+    assert lovasz_hinge(3 * (2 * gt - 1), gt).item() == 0.0
+    # and it trains: the gradient pushes a wrong pixel's logit towards its label
+    lg = logits.clone().requires_grad_(True)
+    lovasz_hinge(lg, gt).backward()
+    wrong = pred != gt
+    assert (lg.grad[wrong] * (2 * gt[wrong] - 1) < 0).all()
+
+
+def test_holdout_is_the_end_of_the_last_folder(tmp_path):
+    from cablesort.errors import SpecError
+    from cablesort.perception.train import FastSegAdapter, split_holdout
+
+    for name, seeds in (("a", range(100, 120)), ("b", range(200, 210))):
+        (tmp_path / name).mkdir()
+        images = [{"id": s, "file_name": f"images/{s}.png"} for s in seeds]
+        (tmp_path / name / "annotations.json").write_text(
+            json.dumps({"images": images, "annotations": []})
+        )
+    train, hold = split_holdout([tmp_path / "a", tmp_path / "b"], 0.2)
+    assert [i for *_, i in hold] == [208, 209]
+    assert [i for *_, i in train] == [*range(100, 120), *range(200, 208)]
+    train, hold = split_holdout(tmp_path / "a", 0.1)  # one folder: as before
+    assert [i for *_, i in hold] == [118, 119] and len(train) == 18
+    with pytest.raises(SpecError, match="^--data: .*missing has no annotations.json"):
+        split_holdout([tmp_path / "a", tmp_path / "missing"], 0.1)
+    with pytest.raises(SpecError, match="^--fg-loss: one of dice, lovasz"):
+        FastSegAdapter(fg_loss="focal")

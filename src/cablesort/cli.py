@@ -107,7 +107,9 @@ def _cmd_train(a: argparse.Namespace) -> None:
     if a.model == "yolov8-seg":
         from cablesort.perception.yolo import train_yolo
 
-        best = train_yolo(a.data, a.out, epochs=a.epochs, batch=a.batch, device=a.device)
+        if len(a.data) != 1:
+            raise CableSortError("--data: yolov8-seg trains on one dataset folder")
+        best = train_yolo(a.data[0], a.out, epochs=a.epochs, batch=a.batch, device=a.device)
         print(f"trained yolov8-seg -> {best}")
         return
     import torch
@@ -123,7 +125,9 @@ def _cmd_train(a: argparse.Namespace) -> None:
         from cablesort.perception.fastseg import FastSegCfg
 
         model_cfg = FastSegCfg(deep_channels=tuple(a.deep_channels))
-    adapter = make_adapter(a.model, model_cfg)
+    if a.fg_loss != "dice" and a.model != "fastseg":
+        raise CableSortError("--fg-loss: fastseg only")
+    adapter = make_adapter(a.model, model_cfg, fg_loss=a.fg_loss)
     cfg = TrainCfg(
         steps=a.steps,
         batch=a.batch,
@@ -308,7 +312,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser("train", help="train a segmenter on a cablesort dataset (resumable)")
     tr.add_argument("--model", default="fastseg", choices=["fastseg", "mask2former", "yolov8-seg"])
-    tr.add_argument("--data", required=True)
+    tr.add_argument(
+        "--data",
+        required=True,
+        nargs="+",
+        help="dataset folder(s); the hold-out is the last 10 %% of the last one",
+    )
     tr.add_argument("--out", required=True, help="run folder (last.pt, best.pt, log.jsonl)")
     tr.add_argument(
         "--steps", type=int, default=2000, help="optimiser steps (fastseg, mask2former)"
@@ -332,6 +341,12 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=None,
         help="fastseg: channels of extra coarse context levels (e.g. 160)",
+    )
+    tr.add_argument(
+        "--fg-loss",
+        default="dice",
+        choices=["dice", "lovasz"],
+        help="fastseg: foreground loss beside cross-entropy (lovasz: IoU surrogate, fine-tuning)",
     )
     tr.set_defaults(func=_cmd_train)
 

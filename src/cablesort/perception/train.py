@@ -4,17 +4,19 @@ One loop serves every torch model: a model plugs in through a small adapter
 (:class:`TrainAdapter`: batch loss, an eval-mode segmenter, a checkpoint dict). ``yolov8-seg``
 trains with ultralytics' own trainer instead (see :mod:`cablesort.perception.yolo`).
 
-Reads ``DIR/annotations.json`` + ``DIR/images/``; holds out the last ``val_frac`` of the images
-for periodic validation (InstmIoU on the held-out set). Augmentation: colour jitter, blur, noise,
-flips. Every ``ckpt_every`` steps, ``RUN/last.pt`` (weights, optimiser, step, config, dataset seed
-range) is written atomically; ``RUN/best.pt`` keeps the best validation InstmIoU. A rerun with the
-same RUN resumes from ``last.pt``.
+Reads ``DIR/annotations.json`` + ``DIR/images/`` of one or more dataset folders; holds out the
+last ``val_frac`` of the images of the *last* folder for periodic validation (InstmIoU on the
+held-out set), so adding folders in front keeps the hold-out. Augmentation: colour jitter, blur,
+noise, flips. Every ``ckpt_every`` steps, ``RUN/last.pt`` (weights, optimiser, step, config,
+dataset seed range) is written atomically; ``RUN/best.pt`` keeps the best validation InstmIoU. A
+rerun with the same RUN resumes from ``last.pt``.
 """
 
 from __future__ import annotations
 
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -41,6 +43,8 @@ __all__ = [
     "TrainAdapter",
     "load_coco_dir",
     "make_adapter",
+    "split_holdout",
+    "lovasz_hinge",
     "train_model",
     "train_fastseg",
     "init_weights",
@@ -75,7 +79,7 @@ class TrainCfg:
     crop: int = 320
 
 
-def load_coco_dir(data: str | Path) -> list[tuple[Path, list[dict[str, Any]], int]]:
+def load_coco_dir(data: str | Path) -> list[Item]:
     """(image path, annotations, image id) of every image of a dataset folder."""
     d = Path(data)
     ann = d / "annotations.json"
@@ -86,6 +90,36 @@ def load_coco_dir(data: str | Path) -> list[tuple[Path, list[dict[str, Any]], in
     for a in coco["annotations"]:
         by_img.setdefault(a["image_id"], []).append(a)
     return [(d / im["file_name"], by_img.get(im["id"], []), im["id"]) for im in coco["images"]]
+
+
+Item = tuple[Path, list[dict[str, Any]], int]
+"""(image path, COCO annotations, image id = scene seed) of one dataset image."""
+
+DataDirs = str | Path | Sequence[str | Path]
+"""One dataset folder or several."""
+
+
+def split_holdout(data: DataDirs, val_frac: float) -> tuple[list[Item], list[Item]]:
+    """(training items, hold-out items) of one or more dataset folders.
+
+    The hold-out is the last ``val_frac`` (at least one image) of the last folder; everything
+    else trains.
+
+    Raises:
+        SpecError: a folder that is not a dataset, or fewer than 2 images in all.
+    """
+    dirs = [data] if isinstance(data, str | Path) else list(data)
+    if not dirs:
+        raise SpecError("--data", "no dataset folder given")
+    per_dir = [load_coco_dir(d) for d in dirs]
+    if sum(len(x) for x in per_dir) < 2 or not per_dir[-1]:
+        raise SpecError("--data", f"need at least 2 images, found {sum(len(x) for x in per_dir)}")
+    last = per_dir[-1]
+    n_val = min(len(last), max(1, int(round(val_frac * len(last)))))
+    train = [it for x in per_dir[:-1] for it in x] + last[:-n_val]
+    if not train:
+        raise SpecError("--data", "every image would be held out: add images or folders")
+    return train, last[-n_val:]
 
 
 def _augment(rgb: np.ndarray, lab: np.ndarray, rng: np.random.Generator):
@@ -133,22 +167,54 @@ def _batch(items, cfg: FastSegCfg, rng: np.random.Generator, crop: int = 0):
     return torch.stack(xs), torch.stack(ys), torch.stack(hs)
 
 
+def lovasz_hinge(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Lovász hinge loss (Berman et al., CVPR 2018), per image, averaged: a convex surrogate of
+    1 − IoU of the foreground that, unlike soft Dice, weights each pixel's hinge error by how
+    much it changes the image's IoU.
+
+    Args:
+        logits: (B, H, W) foreground logits.
+        target: (B, H, W) float {0, 1} foreground.
+    """
+    losses = []
+    for lg, t in zip(logits.flatten(1), target.flatten(1), strict=True):
+        err = 1.0 - lg * (2.0 * t - 1.0)
+        err, order = torch.sort(err, descending=True)
+        t = t[order]
+        n_pos = t.sum()
+        inter = n_pos - t.cumsum(0)
+        union = n_pos + (1.0 - t).cumsum(0)
+        jac = 1.0 - inter / union  # IoU loss of predicting the first k pixels as cable
+        grad = torch.cat([jac[:1], jac[1:] - jac[:-1]])
+        losses.append(torch.dot(torch.relu(err), grad))
+    return torch.stack(losses).mean()
+
+
+FG_LOSSES = ("dice", "lovasz")
+
+
 def fastseg_loss(
     fg_logit: torch.Tensor,
     emb: torch.Tensor,
     y: torch.Tensor,
     y_half: torch.Tensor,
     cfg: FastSegCfg,
+    fg_loss: str = "dice",
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(total, foreground, embedding) losses of a batch.
 
-    Foreground: binary cross-entropy + soft Dice at full resolution (Dice keeps thin cables from
-    being traded for background). Embedding: the discriminative loss at half resolution.
+    Foreground: binary cross-entropy + soft Dice (``fg_loss="dice"``; Dice keeps thin cables
+    from being traded for background) or + Lovász hinge (``"lovasz"``; for fine-tuning towards
+    IoU) at full resolution. Embedding: the discriminative loss at half resolution.
     """
     fg = (y > 0).float()
-    p = torch.sigmoid(fg_logit)
-    dice = 1 - (2 * (p * fg).sum((1, 2)) + 1) / (p.sum((1, 2)) + fg.sum((1, 2)) + 1)
-    fl = torch.nn.functional.binary_cross_entropy_with_logits(fg_logit, fg) + dice.mean()
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(fg_logit, fg)
+    if fg_loss == "lovasz":
+        fl = bce + lovasz_hinge(fg_logit, fg)
+    else:
+        p = torch.sigmoid(fg_logit)
+        dice = 1 - (2 * (p * fg).sum((1, 2)) + 1) / (p.sum((1, 2)) + fg.sum((1, 2)) + 1)
+        fl = bce + dice.mean()
     disc = sum(
         discriminative_loss(emb[b], y_half[b], cfg.delta_v, cfg.delta_d) for b in range(len(y))
     ) / len(y)
@@ -192,14 +258,17 @@ class FastSegAdapter:
 
     default_lr = 2e-3
 
-    def __init__(self, mcfg: FastSegCfg | None = None) -> None:
+    def __init__(self, mcfg: FastSegCfg | None = None, fg_loss: str = "dice") -> None:
+        if fg_loss not in FG_LOSSES:
+            raise SpecError("--fg-loss", f"one of {', '.join(FG_LOSSES)}, got {fg_loss!r}")
         self.cfg = mcfg or FastSegCfg()
         self.net = FastSegNet(self.cfg)
+        self.fg_loss = fg_loss
 
     def loss(self, items, rng, cfg):
         x, y, y_half = _batch(items, self.cfg, rng, cfg.crop)
         fg_logit, emb = self.net(x)
-        loss, fl, disc = fastseg_loss(fg_logit, emb, y, y_half, self.cfg)
+        loss, fl, disc = fastseg_loss(fg_logit, emb, y, y_half, self.cfg, self.fg_loss)
         return loss, {"fg": float(fl.item()), "disc": float(disc.item())}
 
     def segmenter(self):
@@ -209,14 +278,14 @@ class FastSegAdapter:
         return FastSeg(self.net, self.cfg).state(meta)
 
 
-def make_adapter(model: str, model_cfg: Any = None) -> TrainAdapter:
-    """The training adapter of a model name.
+def make_adapter(model: str, model_cfg: Any = None, fg_loss: str = "dice") -> TrainAdapter:
+    """The training adapter of a model name (``fg_loss``: fastseg's foreground loss).
 
     Raises:
         SpecError: a model this loop cannot train.
     """
     if model == "fastseg":
-        return FastSegAdapter(model_cfg)
+        return FastSegAdapter(model_cfg, fg_loss)
     if model == "mask2former":
         from cablesort.perception.mask2former import Mask2FormerAdapter
 
@@ -227,7 +296,7 @@ def make_adapter(model: str, model_cfg: Any = None) -> TrainAdapter:
 
 
 def train_fastseg(
-    data: str | Path,
+    data: DataDirs,
     run: str | Path,
     cfg: TrainCfg | None = None,
     model_cfg: FastSegCfg | None = None,
@@ -262,7 +331,7 @@ def init_weights(net: torch.nn.Module, path: str | Path) -> list[str]:
 
 def train_model(
     adapter: TrainAdapter,
-    data: str | Path,
+    data: DataDirs,
     run: str | Path,
     cfg: TrainCfg | None = None,
     progress: bool = True,
@@ -276,11 +345,8 @@ def train_model(
     cfg = cfg or TrainCfg()
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
-    items = load_coco_dir(data)
-    if len(items) < 2:
-        raise SpecError("--data", f"need at least 2 images, found {len(items)}")
-    n_val = max(1, int(round(cfg.val_frac * len(items))))
-    train_items, val_items = items[:-n_val], items[-n_val:]
+    train_items, val_items = split_holdout(data, cfg.val_frac)
+    items = train_items + val_items
     run = Path(run)
     run.mkdir(parents=True, exist_ok=True)
     net = adapter.net
@@ -288,7 +354,7 @@ def train_model(
     step, best = 0, -1.0
     seeds = sorted(i for _, _, i in items)
     meta = {
-        "data": str(data),
+        "data": str(data) if isinstance(data, str | Path) else [str(d) for d in data],
         "seed_range": [seeds[0], seeds[-1]],
         "n_train": len(train_items),
         "n_val": len(val_items),
