@@ -203,3 +203,16 @@ def test_holdout_is_the_end_of_the_last_folder(tmp_path):
         split_holdout([tmp_path / "a", tmp_path / "missing"], 0.1)
     with pytest.raises(SpecError, match="^--fg-loss: one of dice, lovasz"):
         FastSegAdapter(fg_loss="focal")
+
+
+def test_a_run_folder_of_another_network_is_a_one_line_error(tiny_data, tmp_path):
+    from cablesort.errors import SpecError
+    from cablesort.perception.fastseg import FastSegNet
+
+    run = tmp_path / "run"
+    run.mkdir()
+    other = FastSegNet(FastSegCfg(channels=(8, 16)))
+    torch.save({"model": other.state_dict(), "opt": {}, "step": 3}, run / "last.pt")
+    cfg = TrainCfg(steps=5, batch=1, val_frac=0.34)
+    with pytest.raises(SpecError, match="^--out: cannot resume from .*last.pt"):
+        train_fastseg(tiny_data / "ds", run, cfg, FastSegCfg(width=160, channels=(8, 16, 24)))

@@ -5,13 +5,15 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import torch
 
 from cablesort.errors import SpecError
 
-__all__ = ["save_checkpoint", "load_checkpoint"]
+__all__ = ["save_checkpoint", "load_checkpoint", "read_checkpoint"]
+
+T = TypeVar("T")
 
 
 def save_checkpoint(path: Path, obj: dict[str, Any]) -> None:
@@ -19,6 +21,31 @@ def save_checkpoint(path: Path, obj: dict[str, Any]) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     torch.save(obj, tmp)
     os.replace(tmp, path)
+
+
+def read_checkpoint(
+    path: str | Path, flag: str, fail: str, use: Callable[[dict[str, Any]], T]
+) -> T:
+    """``use(torch.load(path))``, with every failure one line naming ``flag``.
+
+    Args:
+        path: Checkpoint file.
+        flag: The option the path came from (``--checkpoint``, ``--init``).
+        fail: What failed, for the message (``"cannot load"`` → ``cannot load PATH: why``).
+        use: What to do with the loaded dict (build a net, load weights).
+
+    Raises:
+        SpecError: a missing file, or any error while loading or using it.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise SpecError(flag, f"no such file: {p}")
+    try:
+        return use(torch.load(p, map_location="cpu", weights_only=False))
+    except SpecError:
+        raise
+    except Exception as e:  # noqa: BLE001 - any corrupt file is one clear error
+        raise SpecError(flag, f"{fail} {p}: {e}") from None
 
 
 def load_checkpoint(
@@ -32,13 +59,10 @@ def load_checkpoint(
     Raises:
         SpecError: missing or unreadable checkpoint (one line, naming ``--checkpoint``).
     """
-    p = Path(path)
-    if not p.is_file():
-        raise SpecError("--checkpoint", f"no such file: {p}")
-    try:
-        ck = torch.load(p, map_location="cpu", weights_only=False)
+
+    def use(ck: dict[str, Any]) -> tuple[Any, torch.nn.Module, dict[str, Any]]:
         cfg, net = build(ck["cfg"])
         net.load_state_dict(ck["model"])
-    except Exception as e:  # noqa: BLE001 - any corrupt file is one clear error
-        raise SpecError("--checkpoint", f"cannot load {p}: {e}") from None
-    return cfg, net, ck.get("meta", {})
+        return cfg, net, ck.get("meta", {})
+
+    return read_checkpoint(path, "--checkpoint", "cannot load", use)

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from cablesort.errors import SpecError
-from cablesort.perception.checkpoint import save_checkpoint
+from cablesort.perception.checkpoint import read_checkpoint, save_checkpoint
 from cablesort.perception.fastseg import (
     FastSeg,
     FastSegCfg,
@@ -316,16 +316,11 @@ def init_weights(net: torch.nn.Module, path: str | Path) -> list[str]:
     Raises:
         SpecError: missing/unreadable file, or weights this network has no place for.
     """
-    p = Path(path)
-    if not p.is_file():
-        raise SpecError("--init", f"no such file: {p}")
-    try:
-        state = torch.load(p, map_location="cpu", weights_only=False)["model"]
-        missing, unexpected = net.load_state_dict(state, strict=False)
-    except Exception as e:  # noqa: BLE001 - a wrong file is one clear error
-        raise SpecError("--init", f"cannot start from {p}: {e}") from None
+    missing, unexpected = read_checkpoint(
+        path, "--init", "cannot start from", lambda ck: net.load_state_dict(ck["model"], False)
+    )
     if unexpected:
-        raise SpecError("--init", f"{p} has weights this network lacks: {unexpected[:3]}")
+        raise SpecError("--init", f"{path} has weights this network lacks: {unexpected[:3]}")
     return list(missing)
 
 
@@ -368,10 +363,13 @@ def train_model(
             "fresh": sorted({k.rsplit(".", 1)[0] for k in fresh}),
         }
     if last.is_file():
-        ck = torch.load(last, map_location="cpu", weights_only=False)
-        net.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["opt"])
-        step, best = ck["step"], ck.get("best", -1.0)
+
+        def resume(ck: dict[str, Any]) -> tuple[int, float]:
+            net.load_state_dict(ck["model"])
+            opt.load_state_dict(ck["opt"])
+            return ck["step"], ck.get("best", -1.0)
+
+        step, best = read_checkpoint(last, "--out", "cannot resume from", resume)
     rng = np.random.default_rng([cfg.seed, step])
     sched = torch.optim.lr_scheduler.OneCycleLR(
         opt, max_lr=cfg.lr, total_steps=cfg.steps, last_epoch=step - 1 if step else -1
