@@ -189,7 +189,9 @@ def test_holdout_is_the_end_of_the_last_folder(tmp_path):
     from cablesort.perception.train import FastSegAdapter, split_holdout
 
     for name, seeds in (("a", range(100, 120)), ("b", range(200, 210))):
-        (tmp_path / name).mkdir()
+        (tmp_path / name / "images").mkdir(parents=True)
+        for s in seeds:
+            (tmp_path / name / "images" / f"{s}.png").touch()
         images = [{"id": s, "file_name": f"images/{s}.png"} for s in seeds]
         (tmp_path / name / "annotations.json").write_text(
             json.dumps({"images": images, "annotations": []})
@@ -216,3 +218,51 @@ def test_a_run_folder_of_another_network_is_a_one_line_error(tiny_data, tmp_path
     cfg = TrainCfg(steps=5, batch=1, val_frac=0.34)
     with pytest.raises(SpecError, match="^--out: cannot resume from .*last.pt"):
         train_fastseg(tiny_data / "ds", run, cfg, FastSegCfg(width=160, channels=(8, 16, 24)))
+
+
+def test_own_photos_with_polygon_labels_train(tmp_path):
+    """A folder as a user labels it: JPEGs of another size, COCO polygons and uncompressed RLE;
+    it loads, trains, and a listed image that is missing or unreadable is a one-line error."""
+    import cv2
+
+    from cablesort.errors import SpecError
+    from cablesort.perception.instance import instances_from_coco
+    from cablesort.perception.train import load_coco_dir
+
+    d = tmp_path / "photos"
+    d.mkdir()
+    rng = np.random.default_rng(0)
+    images, anns = [], []
+    for k in range(3):
+        img = rng.integers(0, 255, (150, 200, 3), np.uint8)
+        cv2.line(img, (10, 20 + 30 * k), (190, 60 + 20 * k), (20, 20, 20), 6)
+        cv2.imwrite(str(d / f"p{k}.jpg"), img)
+        images.append({"id": k, "file_name": f"p{k}.jpg", "height": 150, "width": 200})
+        y0, y1 = 20 + 30 * k, 60 + 20 * k
+        poly = [10, y0 - 3, 190, y1 - 3, 190, y1 + 3, 10, y0 + 3]
+        anns.append({"id": k, "image_id": k, "category_id": 1, "segmentation": [poly]})
+    counts = [150 * 50, 150 * 10, 150 * 140]  # uncompressed RLE (column-major): columns 50-59
+    anns.append({"id": 9, "image_id": 0, "segmentation": {"size": [150, 200], "counts": counts}})
+    (d / "annotations.json").write_text(json.dumps({"images": images, "annotations": anns}))
+    items = load_coco_dir(d)
+    masks = [i.mask for i in instances_from_coco(items[0][1])]
+    assert [m.shape for m in masks] == [(150, 200)] * 2
+    assert 150 * 6 < masks[0].sum() < 190 * 8  # the polygon: a band ~7 px thick, 180 px long
+    assert masks[1].sum() == 1500 and masks[1][:, 50:60].all()
+    run = tmp_path / "run"
+    cfg = TrainCfg(steps=2, batch=2, val_frac=0.34, val_every=2, ckpt_every=2, crop=96)
+    train_fastseg(d, run, cfg, FastSegCfg(width=128, channels=(8, 16)), progress=False)
+    assert FastSeg.from_checkpoint(run / "best.pt").meta["n_train"] == 2
+    (d / "p1.jpg").write_bytes(b"not a jpeg")
+    with pytest.raises(SpecError, match="p1.jpg: not a readable image"):
+        train_fastseg(
+            d, tmp_path / "run2", TrainCfg(steps=3, batch=3, val_frac=0.34), progress=False
+        )
+    (d / "p1.jpg").unlink()
+    with pytest.raises(SpecError, match="^--data: .* 1 listed images missing, e.g. p1.jpg"):
+        load_coco_dir(d)
+    (d / "annotations.json").write_text(
+        json.dumps({"images": images, "annotations": [{"image_id": 0, "segmentation": 5}]})
+    )
+    with pytest.raises(SpecError, match="^--data: .*annotations.json is not COCO instances"):
+        load_coco_dir(d)

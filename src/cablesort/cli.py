@@ -71,8 +71,8 @@ def _cmd_dataset(a: argparse.Namespace) -> None:
 
 def _cmd_plan(a: argparse.Namespace) -> None:
     from cablesort.grasp import GraspCfg, plan_grasp
-    from cablesort.grasp.inputs import find_calibration, gt_instances, read_rgb
-    from cablesort.io import atomic_write_json, ensure_writable_dir, write_png
+    from cablesort.grasp.inputs import find_calibration, gt_instances
+    from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb, write_png
     from cablesort.structure import analyze
     from cablesort.viz import overlay_plan
 
@@ -161,8 +161,7 @@ def _cmd_segment(a: argparse.Namespace) -> None:
     from pycocotools import mask as mask_utils
 
     from cablesort.dataset.sample import encode_mask
-    from cablesort.grasp.inputs import read_rgb
-    from cablesort.io import atomic_write_json, ensure_writable_dir, write_png
+    from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb, write_png
     from cablesort.perception.instance import label_image
     from cablesort.perception.segmenter import get_segmenter
     from cablesort.viz import overlay_instances

@@ -1,4 +1,4 @@
-"""Small file helpers: atomic writes and output-folder checks."""
+"""Small file helpers: reading images, atomic writes and output-folder checks."""
 
 from __future__ import annotations
 
@@ -9,9 +9,28 @@ from typing import Any
 
 import numpy as np
 
-from cablesort.errors import OutputError
+from cablesort.errors import OutputError, SpecError
 
-__all__ = ["ensure_writable_dir", "atomic_write_bytes", "atomic_write_json", "write_png"]
+__all__ = [
+    "read_rgb",
+    "ensure_writable_dir",
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "write_png",
+]
+
+
+def read_rgb(path: str | Path) -> np.ndarray:
+    """(H, W, 3) uint8 RGB image; a one-line :class:`SpecError` if missing or not an image."""
+    import cv2
+
+    p = Path(path)
+    if not p.is_file():
+        raise SpecError(str(p), "no such file")
+    img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+    if img is None or img.ndim != 3:
+        raise SpecError(str(p), "not a readable image")
+    return np.ascontiguousarray(img[..., ::-1])
 
 
 def ensure_writable_dir(path: str | Path, field: str = "--out") -> Path:

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from cablesort.errors import CableSortError, SpecError
-from cablesort.io import atomic_write_json, ensure_writable_dir
+from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb
 from cablesort.perception.instance import instances_from_coco
 from cablesort.perception.metrics import aggregate, ideal_grouping, score_image
 
@@ -101,7 +101,7 @@ def bench_table2(
     fig_items = items[:figures]
     panels: dict[int, dict[str, np.ndarray]] = {}
     for path, anns, img_id in fig_items:
-        rgb = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1].copy()
+        rgb = read_rgb(path)
         gt = [g.mask for g in instances_from_coco(anns)]
         panels[img_id] = {"ground truth": _fig3_panel(rgb, gt, path, "ground truth")}
     for name, ckpt in models:
@@ -114,7 +114,7 @@ def bench_table2(
             continue
         scores, ideal, dets, secs, errors = [], [], [], [], []
         for path, anns, img_id in items:
-            rgb = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1].copy()
+            rgb = read_rgb(path)
             t0 = time.perf_counter()
             try:
                 pred = seg.predict(rgb)

@@ -5,26 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
-
 from cablesort.errors import SpecError
 from cablesort.grasp.calib import Calibration
+from cablesort.io import read_rgb
 from cablesort.perception.instance import Instance, instances_from_coco
 
 __all__ = ["read_rgb", "gt_instances", "find_calibration"]
-
-
-def read_rgb(path: str | Path) -> np.ndarray:
-    """(H, W, 3) uint8 RGB image; a one-line :class:`SpecError` if missing or not an image."""
-    import cv2
-
-    p = Path(path)
-    if not p.is_file():
-        raise SpecError(str(p), "no such file")
-    img = cv2.imread(str(p), cv2.IMREAD_COLOR)
-    if img is None or img.ndim != 3:
-        raise SpecError(str(p), "not a readable image")
-    return np.ascontiguousarray(img[..., ::-1])
 
 
 def gt_instances(coco_path: str | Path, image: str | Path) -> list[Instance]:

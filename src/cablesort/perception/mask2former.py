@@ -19,6 +19,7 @@ import torch
 import torch.nn.functional as F
 
 from cablesort.errors import SpecError
+from cablesort.io import read_rgb
 from cablesort.perception.fastseg import net_size, to_tensor
 from cablesort.perception.instance import Instance
 from cablesort.perception.segmenter import PostFilterCfg, postfilter, register
@@ -182,7 +183,7 @@ class Mask2FormerAdapter:
 
         xs, masks, classes = [], [], []
         for path, anns, _ in items:
-            rgb = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1]
+            rgb = read_rgb(path)
             lab = _label_image(anns, rgb.shape[:2]).astype(np.int32)
             rgb, lab = _augment(rgb, lab, rng)
             size = net_size(*rgb.shape[:2], self.cfg.width)

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from cablesort.errors import SpecError
+from cablesort.io import read_rgb
 from cablesort.perception.checkpoint import read_checkpoint, save_checkpoint
 from cablesort.perception.fastseg import (
     FastSeg,
@@ -80,16 +81,38 @@ class TrainCfg:
 
 
 def load_coco_dir(data: str | Path) -> list[Item]:
-    """(image path, annotations, image id) of every image of a dataset folder."""
+    """(image path, annotations, image id) of every image of a COCO dataset folder.
+
+    The folder holds ``annotations.json`` (COCO instances: ``images`` with ``id``,
+    ``file_name`` relative to the folder, ``height``, ``width``; ``annotations`` with
+    ``image_id`` and ``segmentation``) and the images: a cablesort dataset, or your own photos
+    labelled in any COCO tool. Every segmentation comes back as compressed RLE (polygons and
+    uncompressed RLE are converted).
+
+    Raises:
+        SpecError: no or unreadable annotations.json, a listed image that is missing, or a
+            segmentation that is not COCO (one line, naming the file).
+    """
+    from cablesort.perception.instance import to_rle
+
     d = Path(data)
     ann = d / "annotations.json"
     if not ann.is_file():
         raise SpecError("--data", f"{d} has no annotations.json (not a cablesort dataset)")
-    coco = json.loads(ann.read_text())
-    by_img: dict[int, list] = {}
-    for a in coco["annotations"]:
-        by_img.setdefault(a["image_id"], []).append(a)
-    return [(d / im["file_name"], by_img.get(im["id"], []), im["id"]) for im in coco["images"]]
+    try:
+        coco = json.loads(ann.read_text())
+        images = {im["id"]: im for im in coco["images"]}
+        by_img: dict[int, list] = {}
+        for a in coco["annotations"]:
+            im = images[a["image_id"]]
+            seg = to_rle(a["segmentation"], im.get("height"), im.get("width"))
+            by_img.setdefault(a["image_id"], []).append({**a, "segmentation": seg})
+    except (ValueError, KeyError, TypeError) as e:
+        raise SpecError("--data", f"{ann} is not COCO instances: {type(e).__name__} {e}") from None
+    missing = [im["file_name"] for im in images.values() if not (d / im["file_name"]).is_file()]
+    if missing:
+        raise SpecError("--data", f"{d}: {len(missing)} listed images missing, e.g. {missing[0]}")
+    return [(d / im["file_name"], by_img.get(i, []), i) for i, im in images.items()]
 
 
 Item = tuple[Path, list[dict[str, Any]], int]
@@ -146,7 +169,7 @@ def _batch(items, cfg: FastSegCfg, rng: np.random.Generator, crop: int = 0):
     """Images (B, 3, h, w), full-resolution labels (B, h, w), half-resolution labels."""
     xs, ys, hs = [], [], []
     for path, anns, _ in items:
-        rgb = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1]
+        rgb = read_rgb(path)
         lab = _label_image(anns, rgb.shape[:2]).astype(np.int32)
         rgb, lab = _augment(rgb, lab, rng)
         size = net_size(*rgb.shape[:2], cfg.width)
@@ -225,7 +248,7 @@ def evaluate(seg: FastSeg, items) -> float:
     """InstmIoU of a segmenter on (path, anns, id) items."""
     scores = []
     for path, anns, _ in items:
-        rgb = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1].copy()
+        rgb = read_rgb(path)
         pred = [i.mask for i in seg.predict(rgb)]
         gt = [i.mask for i in instances_from_coco(anns)]
         scores.append(score_image(pred, gt))

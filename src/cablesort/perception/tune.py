@@ -14,9 +14,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import cv2
-
 from cablesort.errors import SpecError
+from cablesort.io import read_rgb
 from cablesort.perception.fastseg import FastSeg, instances_from_outputs
 from cablesort.perception.instance import instances_from_coco
 from cablesort.perception.metrics import aggregate, score_image
@@ -60,7 +59,7 @@ def tune_fastseg(
         raise SpecError("--data", "tune on a training folder: seeds >= 9000 are val/benchmark")
     cache = []
     for path, anns, _ in hold:
-        rgb = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1].copy()
+        rgb = read_rgb(path)
         fg, emb = seg.raw(rgb)
         cache.append((fg, emb, [g.mask for g in instances_from_coco(anns)]))
 
