@@ -266,3 +266,20 @@ def test_own_photos_with_polygon_labels_train(tmp_path):
     )
     with pytest.raises(SpecError, match="^--data: .*annotations.json is not COCO instances"):
         load_coco_dir(d)
+
+
+def test_a_missing_default_checkpoint_says_how_to_train_one(tmp_path):
+    from cablesort.errors import SpecError
+    from cablesort.perception.segmenter import checkpoint_or_default
+
+    (tmp_path / "given.pt").touch()
+    assert (
+        checkpoint_or_default("m", tmp_path / "given.pt", tmp_path / "x.pt")
+        == tmp_path / "given.pt"
+    )
+    with pytest.raises(
+        SpecError,
+        match=r"^--checkpoint: no m checkpoint at .*x.pt; train one with "
+        r"`cablesort train --model m` \(pip install it\)$",
+    ):
+        checkpoint_or_default("m", None, tmp_path / "x.pt", "pip install it")

@@ -23,7 +23,12 @@ from torch import nn
 
 from cablesort.errors import SpecError
 from cablesort.perception.instance import Instance
-from cablesort.perception.segmenter import PostFilterCfg, postfilter, register
+from cablesort.perception.segmenter import (
+    PostFilterCfg,
+    checkpoint_or_default,
+    postfilter,
+    register,
+)
 
 __all__ = [
     "FastSegCfg",
@@ -448,10 +453,4 @@ def _absorb_small_pieces(lab: np.ndarray, min_piece: int) -> np.ndarray:
 
 @register("fastseg")
 def _factory(checkpoint: Path | None) -> FastSeg:
-    path = checkpoint or DEFAULT_CHECKPOINT
-    if not Path(path).is_file():
-        raise SpecError(
-            "--checkpoint",
-            f"no fastseg checkpoint at {path}; train one with `cablesort train --model fastseg`",
-        )
-    return FastSeg.from_checkpoint(path)
+    return FastSeg.from_checkpoint(checkpoint_or_default("fastseg", checkpoint, DEFAULT_CHECKPOINT))

@@ -22,7 +22,12 @@ from cablesort.errors import SpecError
 from cablesort.io import read_rgb
 from cablesort.perception.fastseg import net_size, to_tensor
 from cablesort.perception.instance import Instance
-from cablesort.perception.segmenter import PostFilterCfg, postfilter, register
+from cablesort.perception.segmenter import (
+    PostFilterCfg,
+    checkpoint_or_default,
+    postfilter,
+    register,
+)
 
 __all__ = [
     "Mask2FormerCfg",
@@ -209,11 +214,7 @@ def _factory(checkpoint: Path | None) -> Mask2Former:
 
     if importlib.util.find_spec("transformers") is None:
         raise SpecError("--model", "mask2former needs transformers: pip install -e '.[seg]'")
-    path = checkpoint or DEFAULT_CHECKPOINT
-    if not Path(path).is_file():
-        raise SpecError(
-            "--checkpoint",
-            f"no mask2former checkpoint at {path}; train one with `cablesort train --model "
-            "mask2former` (pip install -e '.[seg]')",
-        )
+    path = checkpoint_or_default(
+        "mask2former", checkpoint, DEFAULT_CHECKPOINT, "pip install -e '.[seg]'"
+    )
     return Mask2Former.from_checkpoint(path)

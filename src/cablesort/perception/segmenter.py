@@ -12,7 +12,15 @@ import numpy as np
 from cablesort.errors import SpecError
 from cablesort.perception.instance import Instance
 
-__all__ = ["Segmenter", "PostFilterCfg", "postfilter", "register", "get_segmenter", "registered"]
+__all__ = [
+    "Segmenter",
+    "PostFilterCfg",
+    "postfilter",
+    "register",
+    "get_segmenter",
+    "registered",
+    "checkpoint_or_default",
+]
 
 
 @runtime_checkable
@@ -73,6 +81,24 @@ def register(name: str) -> Callable:
         return factory
 
     return deco
+
+
+def checkpoint_or_default(
+    name: str, checkpoint: Path | None, default: Path, hint: str = ""
+) -> Path:
+    """The checkpoint a factory loads: the given one, else the model's shipped default.
+
+    Raises:
+        SpecError: neither exists (one line telling how to train one; ``hint``: e.g. an install).
+    """
+    path = Path(checkpoint or default)
+    if not path.is_file():
+        raise SpecError(
+            "--checkpoint",
+            f"no {name} checkpoint at {path}; train one with `cablesort train --model {name}`"
+            + (f" ({hint})" if hint else ""),
+        )
+    return path
 
 
 def registered() -> list[str]:

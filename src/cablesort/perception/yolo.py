@@ -22,7 +22,12 @@ import numpy as np
 
 from cablesort.errors import SpecError
 from cablesort.perception.instance import Instance, instances_from_coco
-from cablesort.perception.segmenter import PostFilterCfg, postfilter, register
+from cablesort.perception.segmenter import (
+    PostFilterCfg,
+    checkpoint_or_default,
+    postfilter,
+    register,
+)
 
 __all__ = ["export_yolo_dataset", "mask_polygon", "YoloSeg", "train_yolo", "DEFAULT_CHECKPOINT"]
 
@@ -185,12 +190,6 @@ def train_yolo(
 
 @register("yolov8-seg")
 def _factory(checkpoint: Path | None) -> YoloSeg:
-    path = checkpoint or DEFAULT_CHECKPOINT
     _need_ultralytics()
-    if not Path(path).is_file():
-        raise SpecError(
-            "--checkpoint",
-            f"no yolov8-seg checkpoint at {path}; train one with `cablesort train --model "
-            "yolov8-seg`",
-        )
+    path = checkpoint_or_default("yolov8-seg", checkpoint, DEFAULT_CHECKPOINT)
     return YoloSeg.from_checkpoint(path)
