@@ -283,3 +283,22 @@ def test_a_missing_default_checkpoint_says_how_to_train_one(tmp_path):
         r"`cablesort train --model m` \(pip install it\)$",
     ):
         checkpoint_or_default("m", None, tmp_path / "x.pt", "pip install it")
+
+
+def test_cablesort_val_seeds_are_refused_for_training_and_tuning(tmp_path):
+    from cablesort.errors import SpecError
+    from cablesort.perception.train import split_holdout
+    from cablesort.perception.tune import tune_fastseg
+
+    for name, info in (("val", {"description": "CableSort synthetic stacked cables"}), ("own", {})):
+        (tmp_path / name).mkdir()
+        images = [{"id": i, "file_name": f"{i}.png"} for i in range(9000, 9010)]
+        for im in images:
+            (tmp_path / name / im["file_name"]).touch()
+        coco = {"info": info, "images": images, "annotations": []}
+        (tmp_path / name / "annotations.json").write_text(json.dumps(coco))
+    with pytest.raises(SpecError, match="^--data: .*val holds CableSort seeds >= 9000"):
+        split_holdout(tmp_path / "val", 0.1)
+    with pytest.raises(SpecError, match="^--data: .*val holds CableSort seeds >= 9000"):
+        tune_fastseg(None, tmp_path / "val", tmp_path / "t.pt")  # refused before any loading
+    assert len(split_holdout(tmp_path / "own", 0.1)[1]) == 1  # your own photos: any ids

@@ -45,6 +45,7 @@ __all__ = [
     "load_coco_dir",
     "make_adapter",
     "split_holdout",
+    "refuse_eval_seeds",
     "lovasz_hinge",
     "train_model",
     "train_fastseg",
@@ -122,6 +123,28 @@ DataDirs = str | Path | Sequence[str | Path]
 """One dataset folder or several."""
 
 
+def refuse_eval_seeds(data: str | Path, items: list[Item]) -> None:
+    """Refuse a CableSort synthetic folder (``info.description`` starts with "CableSort") whose
+    image ids (= scene seeds) reach the val/benchmark range (DESIGN §6); other COCO folders
+    (your own photos) have arbitrary ids and pass.
+
+    Raises:
+        SpecError: such a folder.
+    """
+    from cablesort.dataset.writer import SPLITS
+
+    first_eval = SPLITS["val"][0]
+    if not any(i >= first_eval for *_, i in items):
+        return
+    info = json.loads((Path(data) / "annotations.json").read_text()).get("info") or {}
+    if str(info.get("description", "")).startswith("CableSort"):
+        raise SpecError(
+            "--data",
+            f"{data} holds CableSort seeds >= {first_eval} (val/benchmark): train and tune on "
+            "the train split",
+        )
+
+
 def split_holdout(data: DataDirs, val_frac: float) -> tuple[list[Item], list[Item]]:
     """(training items, hold-out items) of one or more dataset folders.
 
@@ -135,6 +158,8 @@ def split_holdout(data: DataDirs, val_frac: float) -> tuple[list[Item], list[Ite
     if not dirs:
         raise SpecError("--data", "no dataset folder given")
     per_dir = [load_coco_dir(d) for d in dirs]
+    for d, items in zip(dirs, per_dir, strict=True):
+        refuse_eval_seeds(d, items)
     if sum(len(x) for x in per_dir) < 2 or not per_dir[-1]:
         raise SpecError("--data", f"need at least 2 images, found {sum(len(x) for x in per_dir)}")
     last = per_dir[-1]

@@ -14,13 +14,12 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from cablesort.errors import SpecError
 from cablesort.io import read_rgb
 from cablesort.perception.fastseg import FastSeg, instances_from_outputs
 from cablesort.perception.instance import instances_from_coco
 from cablesort.perception.metrics import aggregate, score_image
 from cablesort.perception.segmenter import PostFilterCfg
-from cablesort.perception.train import load_coco_dir
+from cablesort.perception.train import load_coco_dir, refuse_eval_seeds
 
 __all__ = ["DEFAULT_GRID", "tune_fastseg"]
 
@@ -49,14 +48,13 @@ def tune_fastseg(
     their hold-out scores.
 
     Raises:
-        SpecError: the folder holds validation/benchmark seeds (>= 9000).
+        SpecError: a CableSort folder of validation/benchmark seeds (>= 9000).
     """
     grid = grid or DEFAULT_GRID
-    seg = FastSeg.from_checkpoint(checkpoint)
     items = load_coco_dir(data)
     hold = items[-max(1, int(round(val_frac * len(items)))) :][:limit]
-    if any(i >= 9000 for *_, i in hold):
-        raise SpecError("--data", "tune on a training folder: seeds >= 9000 are val/benchmark")
+    refuse_eval_seeds(data, hold)
+    seg = FastSeg.from_checkpoint(checkpoint)
     cache = []
     for path, anns, _ in hold:
         rgb = read_rgb(path)
