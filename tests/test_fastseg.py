@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -186,7 +187,7 @@ def test_lovasz_hinge_is_twice_the_iou_loss_at_unit_margin_predictions():
 
 def test_holdout_is_the_end_of_the_last_folder(tmp_path):
     from cablesort.errors import SpecError
-    from cablesort.perception.train import FastSegAdapter, split_holdout
+    from cablesort.perception.train import FastSegAdapter, draw_probs, split_holdout
 
     for name, seeds in (("a", range(100, 120)), ("b", range(200, 210))):
         (tmp_path / name / "images").mkdir(parents=True)
@@ -196,11 +197,21 @@ def test_holdout_is_the_end_of_the_last_folder(tmp_path):
         (tmp_path / name / "annotations.json").write_text(
             json.dumps({"images": images, "annotations": []})
         )
-    train, hold = split_holdout([tmp_path / "a", tmp_path / "b"], 0.2)
-    assert [i for *_, i in hold] == [208, 209]
+    train, hold, sizes = split_holdout([tmp_path / "a", tmp_path / "b"], 0.2)
+    assert [i for *_, i in hold] == [208, 209] and sizes == [20, 8]
     assert [i for *_, i in train] == [*range(100, 120), *range(200, 208)]
-    train, hold = split_holdout(tmp_path / "a", 0.1)  # one folder: as before
+    train, hold, _ = split_holdout(tmp_path / "a", 0.1)  # one folder: as before
     assert [i for *_, i in hold] == [118, 119] and len(train) == 18
+    # folder weights: equal shares for 20 and 8 images; none given = every image alike
+    p = draw_probs([20, 8], (1.0, 1.0))
+    assert p.shape == (28,) and p[:20].sum() == pytest.approx(0.5)
+    assert p[20] == pytest.approx(1 / 16)
+    assert draw_probs([20, 8], ()) is None
+    assert draw_probs([20, 0], (1.0, 5.0))[:20].sum() == pytest.approx(1.0)
+    with pytest.raises(SpecError, match="^--data-weights: one weight >= 0 per --data folder"):
+        draw_probs([20, 8], (1.0,))
+    with pytest.raises(SpecError, match="^--data-weights: every folder .* weight 0"):
+        draw_probs([20, 8], (0.0, 0.0))
     with pytest.raises(SpecError, match="^--data: .*missing has no annotations.json"):
         split_holdout([tmp_path / "a", tmp_path / "missing"], 0.1)
     with pytest.raises(SpecError, match="^--fg-loss: one of dice, lovasz"):
@@ -251,8 +262,10 @@ def test_own_photos_with_polygon_labels_train(tmp_path):
     assert masks[1].sum() == 1500 and masks[1][:, 50:60].all()
     run = tmp_path / "run"
     cfg = TrainCfg(steps=2, batch=2, val_frac=0.34, val_every=2, ckpt_every=2, crop=96)
+    cfg = replace(cfg, data_weights=(1.0,))  # the weighted draw
     train_fastseg(d, run, cfg, FastSegCfg(width=128, channels=(8, 16)), progress=False)
-    assert FastSeg.from_checkpoint(run / "best.pt").meta["n_train"] == 2
+    meta = FastSeg.from_checkpoint(run / "best.pt").meta
+    assert meta["n_train"] == 2 and meta["data_weights"] == [1.0]
     (d / "p1.jpg").write_bytes(b"not a jpeg")
     with pytest.raises(SpecError, match="p1.jpg: not a readable image"):
         train_fastseg(

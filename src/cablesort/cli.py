@@ -133,6 +133,7 @@ def _cmd_train(a: argparse.Namespace) -> None:
         batch=a.batch,
         lr=a.lr or adapter.default_lr,
         threads=a.threads or torch.get_num_threads(),
+        data_weights=tuple(a.data_weights or ()),
     )
     log = train_model(adapter, a.data, a.out, cfg, init=a.init)
     print(f"trained to step {log.get('step')}: {log} -> {a.out}/best.pt, {a.out}/last.pt")
@@ -316,6 +317,13 @@ def build_parser() -> argparse.ArgumentParser:
         required=True,
         nargs="+",
         help="dataset folder(s); the hold-out is the last 10 %% of the last one",
+    )
+    tr.add_argument(
+        "--data-weights",
+        type=float,
+        nargs="+",
+        default=None,
+        help="one weight per --data folder: its share of the images drawn (default: by size)",
     )
     tr.add_argument("--out", required=True, help="run folder (last.pt, best.pt, log.jsonl)")
     tr.add_argument(

@@ -45,6 +45,7 @@ __all__ = [
     "load_coco_dir",
     "make_adapter",
     "split_holdout",
+    "draw_probs",
     "refuse_eval_seeds",
     "lovasz_hinge",
     "train_model",
@@ -68,6 +69,9 @@ class TrainCfg:
         threads: Torch CPU threads.
         crop: Train on random square crops of this size (px at network resolution; 0 = whole
             images). Crops make steps ~3x cheaper; the network is fully convolutional.
+        data_weights: One weight per ``--data`` folder: a folder's share of the training
+            images drawn is proportional to it (empty: every training image equally likely;
+            e.g. ``(1, 1)`` draws 30 photos of your own as often as 900 synthetic images).
     """
 
     steps: int = 2000
@@ -79,6 +83,7 @@ class TrainCfg:
     seed: int = 0
     threads: int = 2
     crop: int = 320
+    data_weights: tuple[float, ...] = ()
 
 
 def load_coco_dir(data: str | Path) -> list[Item]:
@@ -145,11 +150,11 @@ def refuse_eval_seeds(data: str | Path, items: list[Item]) -> None:
         )
 
 
-def split_holdout(data: DataDirs, val_frac: float) -> tuple[list[Item], list[Item]]:
-    """(training items, hold-out items) of one or more dataset folders.
+def split_holdout(data: DataDirs, val_frac: float) -> tuple[list[Item], list[Item], list[int]]:
+    """(training items, hold-out items, training images per folder) of one or more folders.
 
     The hold-out is the last ``val_frac`` (at least one image) of the last folder; everything
-    else trains.
+    else trains, folder by folder in the order given.
 
     Raises:
         SpecError: a folder that is not a dataset, or fewer than 2 images in all.
@@ -167,7 +172,28 @@ def split_holdout(data: DataDirs, val_frac: float) -> tuple[list[Item], list[Ite
     train = [it for x in per_dir[:-1] for it in x] + last[:-n_val]
     if not train:
         raise SpecError("--data", "every image would be held out: add images or folders")
-    return train, last[-n_val:]
+    return train, last[-n_val:], [len(x) for x in per_dir[:-1]] + [len(last) - n_val]
+
+
+def draw_probs(sizes: list[int], weights: tuple[float, ...]) -> np.ndarray | None:
+    """Probability of drawing each training image (folder by folder, ``sizes`` images each)
+    so that folder ``k``'s share is ``weights[k] / sum(weights)``; None (uniform) without
+    weights.
+
+    Raises:
+        SpecError: a weight count that does not match the folders, or no positive weight on a
+            folder that has training images.
+    """
+    if not weights:
+        return None
+    if len(weights) != len(sizes) or any(w < 0 for w in weights):
+        raise SpecError(
+            "--data-weights", f"one weight >= 0 per --data folder ({len(sizes)}), got {weights}"
+        )
+    w = np.array([wk if n else 0.0 for wk, n in zip(weights, sizes, strict=True)], float)
+    if w.sum() <= 0:
+        raise SpecError("--data-weights", "every folder with training images has weight 0")
+    return np.repeat(w / w.sum() / np.maximum(sizes, 1), sizes)
 
 
 def _augment(rgb: np.ndarray, lab: np.ndarray, rng: np.random.Generator):
@@ -388,7 +414,8 @@ def train_model(
     cfg = cfg or TrainCfg()
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
-    train_items, val_items = split_holdout(data, cfg.val_frac)
+    train_items, val_items, sizes = split_holdout(data, cfg.val_frac)
+    probs = draw_probs(sizes, cfg.data_weights)
     items = train_items + val_items
     run = Path(run)
     run.mkdir(parents=True, exist_ok=True)
@@ -403,6 +430,8 @@ def train_model(
         "n_val": len(val_items),
         "holdout_seeds": [val_items[0][2], val_items[-1][2]],
     }
+    if cfg.data_weights:
+        meta["data_weights"] = list(cfg.data_weights)
     last = run / "last.pt"
     if init is not None and not last.is_file():
         fresh = init_weights(net, init)
@@ -429,7 +458,8 @@ def train_model(
     t0 = time.time()
     while step < cfg.steps:
         net.train()
-        pick = rng.choice(len(train_items), size=cfg.batch, replace=len(train_items) < cfg.batch)
+        few = len(train_items) < cfg.batch or probs is not None
+        pick = rng.choice(len(train_items), size=cfg.batch, replace=few, p=probs)
         loss, parts = adapter.loss([train_items[i] for i in pick], rng, cfg)
         opt.zero_grad()
         loss.backward()
