@@ -112,9 +112,10 @@ def test_context_level_starts_as_the_network_it_extends(tmp_path):
     for p in base.parameters():  # not the default init: the check must see every weight
         p.data.normal_(0, 0.3)
     torch.save({"model": base.state_dict()}, tmp_path / "base.pt")
-    deep = FastSegNet(FastSegCfg(channels=(8, 16, 24), deep_channels=(32, 40))).eval()
+    deep = FastSegNet(FastSegCfg(channels=(8, 16, 24), deep_channels=(32, 40), refine=1)).eval()
     fresh = init_weights(deep, tmp_path / "base.pt")
-    assert fresh and all(k.startswith(("deep.", "deep_up.")) for k in fresh)
+    assert fresh and all(k.startswith(("deep.", "deep_up.", "refine.")) for k in fresh)
+    assert any(k.startswith("refine.") for k in fresh)
     x = torch.randn(1, 3, 96, 128)
     with torch.no_grad():
         (fa, ea), (fb, eb) = base(x), deep(x)

@@ -119,12 +119,12 @@ def _cmd_train(a: argparse.Namespace) -> None:
     if a.device != "cpu":
         raise CableSortError(f"--device: only 'cpu' is wired for {a.model}, got {a.device!r}")
     model_cfg = None
-    if a.deep_channels:
+    if a.deep_channels or a.refine:
         if a.model != "fastseg":
-            raise CableSortError("--deep-channels: fastseg only")
+            raise CableSortError("--deep-channels, --refine: fastseg only")
         from cablesort.perception.fastseg import FastSegCfg
 
-        model_cfg = FastSegCfg(deep_channels=tuple(a.deep_channels))
+        model_cfg = FastSegCfg(deep_channels=tuple(a.deep_channels or ()), refine=a.refine)
     if a.fg_loss != "dice" and a.model != "fastseg":
         raise CableSortError("--fg-loss: fastseg only")
     adapter = make_adapter(a.model, model_cfg, fg_loss=a.fg_loss)
@@ -348,6 +348,12 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=None,
         help="fastseg: channels of extra coarse context levels (e.g. 160)",
+    )
+    tr.add_argument(
+        "--refine",
+        type=int,
+        default=0,
+        help="fastseg: residual blocks on the half-resolution decoder output (start at zero)",
     )
     tr.add_argument(
         "--fg-loss",

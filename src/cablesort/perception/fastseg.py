@@ -54,6 +54,8 @@ class FastSegCfg:
             halves the resolution again). Each joins the level above through a residual whose
             last convolution starts at zero, so a checkpoint without them loads and starts
             unchanged (``FastSegNet.load_state_dict(..., strict=False)``).
+        refine: Residual blocks on the decoder's half-resolution output (before the embedding
+            and the foreground branch), each starting at zero like the context levels.
         full_channels: Channels of the full-resolution foreground branch.
         embed_dim: Instance embedding size.
         delta_v: Pull margin of the embedding loss (and the grouping radius at inference).
@@ -72,6 +74,7 @@ class FastSegCfg:
     width: int = 640
     channels: tuple[int, ...] = (16, 32, 64, 96)
     deep_channels: tuple[int, ...] = ()
+    refine: int = 0
     full_channels: int = 8
     embed_dim: int = 6
     delta_v: float = 0.5
@@ -128,6 +131,7 @@ class FastSegNet(nn.Module):
         self.deep_up = nn.ModuleList(
             [_residual(dch[i + 1] + dch[i], dch[i]) for i in range(len(cfg.deep_channels))]
         )
+        self.refine = nn.ModuleList([_residual(ch[0], ch[0]) for _ in range(cfg.refine)])
         self.full = nn.Sequential(
             nn.Conv2d(3, fc, 3, padding=1, bias=False), nn.GroupNorm(4, fc), nn.ReLU(inplace=True)
         )
@@ -150,6 +154,8 @@ class FastSegNet(nn.Module):
         for i in reversed(range(len(self.up))):
             x = F.interpolate(x, size=skips[i].shape[-2:], mode="bilinear", align_corners=False)
             x = self.up[i](torch.cat([x, skips[i]], dim=1))
+        for blk in self.refine:
+            x = x + blk(x)
         up = F.interpolate(
             self.squeeze(x), size=img.shape[-2:], mode="bilinear", align_corners=False
         )
