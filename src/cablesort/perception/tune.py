@@ -27,7 +27,7 @@ DEFAULT_GRID: dict[str, tuple[float, ...]] = {
     "fg_threshold": (0.4, 0.5),
     "merge_dist": (0.0, 1.5, 2.5),
     "min_piece": (40, 100),
-    "min_area": (60, 200),
+    "min_area": (60, 200, 400, 800),
     "core_threshold": (0.0, 0.8),
     "group_radius": (1.5, 2.0, 2.5),
     "max_half_width": (0.0, 8.0, 12.0),
