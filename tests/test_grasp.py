@@ -146,5 +146,8 @@ def test_structure_bench_on_a_tiny_dataset(tmp_path):
     for k in ("crossing_precision", "crossing_recall", "over_under_acc", "grasp_valid"):
         assert 0.0 <= s[k] <= 1.0
     assert s["ms_per_image"] > 0
-    lines = (tmp_path / "out" / "structure.jsonl").read_text().splitlines()
+    lines = (tmp_path / "out" / "structure.gt.jsonl").read_text().splitlines()
     assert len(lines) == 2
+    # another mask source adds its row and keeps this one
+    again = bench_structure(tmp_path / "ds", tmp_path / "out", masks="classical", limit=1)
+    assert set(again) == {"gt", "classical"} and again["gt"] == s

@@ -24,6 +24,7 @@ and are compared with the dataset's 3D ground truth:
 
 from __future__ import annotations
 
+import contextlib
 import json
 import platform
 import time
@@ -227,7 +228,8 @@ def bench_structure(
     limit: int | None = None,
     checkpoint: str | None = None,
 ) -> dict[str, Any]:
-    """Score every image of a dataset folder; writes ``structure.jsonl`` and the summary.
+    """Score every image of a dataset folder; writes ``structure.<masks>.jsonl`` and adds its
+    row to ``structure.summary.json`` (rows of other mask sources are kept).
 
     Args:
         data: A dataset folder (``images/``, ``parts/``, ``gt/``), normally the val split.
@@ -248,7 +250,7 @@ def bench_structure(
     seeds = sorted(int(p.stem) for p in (data / "gt").glob("*.json"))[:limit]
     cfg = GraspCfg()
     recs = []
-    with open(out_dir / "structure.jsonl", "w") as f:
+    with open(out_dir / f"structure.{masks}.jsonl", "w") as f:
         for seed in seeds:
             try:
                 rgb, gt, gt_masks, inst = _load_val(data, seed)
@@ -294,7 +296,11 @@ def bench_structure(
             "hardware": f"{platform.machine()} CPU, 1 thread (Python)",
         }
     }
-    atomic_write_json(out_dir / "structure.summary.json", summary, indent=1)
+    done = out_dir / "structure.summary.json"
+    if done.is_file():  # rows of other mask sources measured before are kept
+        with contextlib.suppress(ValueError):
+            summary = {**json.loads(done.read_text()), **summary}
+    atomic_write_json(done, summary, indent=1)
     return summary
 
 

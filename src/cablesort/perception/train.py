@@ -349,7 +349,7 @@ class FastSegAdapter:
         return FastSeg(self.net, self.cfg)
 
     def checkpoint(self, meta):
-        return FastSeg(self.net, self.cfg).state(meta)
+        return FastSeg(self.net, self.cfg).state({**meta, "fg_loss": self.fg_loss})
 
 
 def make_adapter(model: str, model_cfg: Any = None, fg_loss: str = "dice") -> TrainAdapter:
