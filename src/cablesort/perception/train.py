@@ -86,6 +86,13 @@ class TrainCfg:
     data_weights: tuple[float, ...] = ()
 
 
+Item = tuple[Path, list[dict[str, Any]], int]
+"""(image path, COCO annotations, image id = scene seed) of one dataset image."""
+
+DataDirs = str | Path | Sequence[str | Path]
+"""One dataset folder or several."""
+
+
 def load_coco_dir(data: str | Path) -> list[Item]:
     """(image path, annotations, image id) of every image of a COCO dataset folder.
 
@@ -119,13 +126,6 @@ def load_coco_dir(data: str | Path) -> list[Item]:
     if missing:
         raise SpecError("--data", f"{d}: {len(missing)} listed images missing, e.g. {missing[0]}")
     return [(d / im["file_name"], by_img.get(i, []), i) for i, im in images.items()]
-
-
-Item = tuple[Path, list[dict[str, Any]], int]
-"""(image path, COCO annotations, image id = scene seed) of one dataset image."""
-
-DataDirs = str | Path | Sequence[str | Path]
-"""One dataset folder or several."""
 
 
 def refuse_eval_seeds(data: str | Path, items: list[Item]) -> None:
