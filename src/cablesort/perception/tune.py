@@ -19,7 +19,7 @@ from cablesort.perception.fastseg import FastSeg, instances_from_outputs
 from cablesort.perception.instance import instances_from_coco
 from cablesort.perception.metrics import aggregate, score_image
 from cablesort.perception.segmenter import PostFilterCfg
-from cablesort.perception.train import load_coco_dir, refuse_eval_seeds
+from cablesort.perception.train import split_holdout
 
 __all__ = ["DEFAULT_GRID", "tune_fastseg"]
 
@@ -51,9 +51,7 @@ def tune_fastseg(
         SpecError: a CableSort folder of validation/benchmark seeds (>= 9000).
     """
     grid = grid or DEFAULT_GRID
-    items = load_coco_dir(data)
-    hold = items[-max(1, int(round(val_frac * len(items)))) :][:limit]
-    refuse_eval_seeds(data, hold)
+    hold = split_holdout(data, val_frac)[1][:limit]  # the hold-out training validated on
     seg = FastSeg.from_checkpoint(checkpoint)
     cache = []
     for path, anns, _ in hold:
