@@ -153,6 +153,33 @@ def test_new_run_starts_from_init_weights(tiny_data, tmp_path):
     ]
 
 
+def test_init_takes_the_architecture_of_the_checkpoint(tiny_data, tmp_path, capsys):
+    """``train --init CK`` rebuilds CK's network (a model checkpoint or a run's last.pt) without
+    its architecture flags; a flag given changes it; another model's checkpoint is one line."""
+    from cablesort.cli import main
+
+    arch = FastSegCfg(width=160, channels=(8, 16, 24), deep_channels=(32,), refine=1)
+    cfg = TrainCfg(steps=2, batch=1, val_frac=0.34, val_every=2, ckpt_every=2)
+    train_fastseg(tiny_data / "ds", tmp_path / "a", cfg, arch, False)
+    args = ["train", "--data", str(tiny_data / "ds"), "--steps", "2", "--batch", "1"]
+    for ck, run in (("a/best.pt", "b"), ("a/last.pt", "c")):
+        assert main([*args, "--out", str(tmp_path / run), "--init", str(tmp_path / ck)]) == 0
+        seg = FastSeg.from_checkpoint(tmp_path / run / "best.pt")
+        assert (seg.cfg.width, seg.cfg.channels) == (160, (8, 16, 24))
+        assert (seg.cfg.deep_channels, seg.cfg.refine) == ((32,), 1)
+        assert seg.meta["init"]["fresh"] == []  # every weight came from the checkpoint
+    init = ["--init", str(tmp_path / "a/best.pt")]
+    assert main([*args, "--out", str(tmp_path / "d"), *init, "--refine", "2"]) == 0
+    seg = FastSeg.from_checkpoint(tmp_path / "d" / "best.pt")
+    assert (seg.cfg.deep_channels, seg.cfg.refine) == ((32,), 2)
+    assert seg.meta["init"]["fresh"] == ["refine.1.0", "refine.1.1", "refine.1.3"]
+    capsys.readouterr()
+    rc = main([*args, "--model", "mask2former", "--out", str(tmp_path / "e"), *init])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.endswith("is not a mask2former checkpoint") and "\n" not in err
+    assert main([*args, "--out", str(tmp_path / "f"), "--refine", "-1"]) == 2
+
+
 def test_sparse_bilinear_read_matches_cv2_resize():
     import cv2
 

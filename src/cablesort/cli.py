@@ -119,12 +119,25 @@ def _cmd_train(a: argparse.Namespace) -> None:
     if a.device != "cpu":
         raise CableSortError(f"--device: only 'cpu' is wired for {a.model}, got {a.device!r}")
     model_cfg = None
-    if a.deep_channels or a.refine:
+    if a.init is not None:  # the architecture of the checkpoint started from
+        from cablesort.perception.train import init_arch
+
+        model_cfg = init_arch(a.model, a.init)
+    if a.deep_channels is not None or a.refine is not None:
         if a.model != "fastseg":
             raise CableSortError("--deep-channels, --refine: fastseg only")
+        if (a.refine or 0) < 0 or any(c < 4 or c % 4 for c in a.deep_channels or ()):
+            raise CableSortError("--refine >= 0; --deep-channels: multiples of 4 (GroupNorm)")
+        from dataclasses import replace
+
         from cablesort.perception.fastseg import FastSegCfg
 
-        model_cfg = FastSegCfg(deep_channels=tuple(a.deep_channels or ()), refine=a.refine)
+        base = model_cfg or FastSegCfg()
+        model_cfg = replace(
+            base,
+            deep_channels=base.deep_channels if a.deep_channels is None else tuple(a.deep_channels),
+            refine=base.refine if a.refine is None else a.refine,
+        )
     if a.fg_loss != "dice" and a.model != "fastseg":
         raise CableSortError("--fg-loss: fastseg only")
     adapter = make_adapter(a.model, model_cfg, fg_loss=a.fg_loss)
@@ -339,21 +352,23 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument(
         "--init",
         default=None,
-        help="start a new run from this checkpoint's weights (fastseg, mask2former); "
-        "layers it lacks start fresh",
+        help="start a new run from this checkpoint's weights and architecture (fastseg, "
+        "mask2former); --deep-channels/--refine change it, the layers added start fresh",
     )
     tr.add_argument(
         "--deep-channels",
         type=int,
         nargs="+",
         default=None,
-        help="fastseg: channels of extra coarse context levels (e.g. 160)",
+        help="fastseg: channels of extra coarse context levels (e.g. 160; default none, or "
+        "--init's)",
     )
     tr.add_argument(
         "--refine",
         type=int,
-        default=0,
-        help="fastseg: residual blocks on the half-resolution decoder output (start at zero)",
+        default=None,
+        help="fastseg: residual blocks on the half-resolution decoder output (start at zero; "
+        "default 0, or --init's)",
     )
     tr.add_argument(
         "--fg-loss",

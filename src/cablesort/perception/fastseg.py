@@ -32,6 +32,7 @@ from cablesort.perception.segmenter import (
 
 __all__ = [
     "FastSegCfg",
+    "cfg_from_dict",
     "FastSegNet",
     "FastSeg",
     "discriminative_loss",
@@ -87,6 +88,22 @@ class FastSegCfg:
     group_radius: float = 0.0
     max_half_width: float = 0.0
     post: PostFilterCfg = field(default_factory=lambda: PostFilterCfg(min_score=0.5, min_area=60))
+
+
+def cfg_from_dict(d: dict[str, Any]) -> FastSegCfg:
+    """A :class:`FastSegCfg` from its ``asdict`` form (a checkpoint's ``cfg``).
+
+    Raises:
+        TypeError: keys that are not FastSegCfg fields (another model's config).
+    """
+    return FastSegCfg(
+        **{
+            **d,
+            "channels": tuple(d["channels"]),
+            "deep_channels": tuple(d.get("deep_channels", ())),
+            "post": PostFilterCfg(**d["post"]),
+        }
+    )
 
 
 def _block(cin: int, cout: int) -> nn.Sequential:
@@ -284,14 +301,7 @@ class FastSeg:
         from cablesort.perception.checkpoint import load_checkpoint
 
         def build(d: dict[str, Any]) -> tuple[FastSegCfg, FastSegNet]:
-            cfg = FastSegCfg(
-                **{
-                    **d,
-                    "channels": tuple(d["channels"]),
-                    "deep_channels": tuple(d.get("deep_channels", ())),
-                    "post": PostFilterCfg(**d["post"]),
-                }
-            )
+            cfg = cfg_from_dict(d)
             return cfg, FastSegNet(cfg)
 
         cfg, net, meta = load_checkpoint(path, build)

@@ -31,6 +31,7 @@ from cablesort.perception.segmenter import (
 
 __all__ = [
     "Mask2FormerCfg",
+    "cfg_from_dict",
     "build_model",
     "Mask2Former",
     "Mask2FormerAdapter",
@@ -103,7 +104,12 @@ def build_model(cfg: Mask2FormerCfg) -> torch.nn.Module:
     return Mask2FormerForUniversalSegmentation(mc)
 
 
-def _cfg_from_dict(d: dict[str, Any]) -> Mask2FormerCfg:
+def cfg_from_dict(d: dict[str, Any]) -> Mask2FormerCfg:
+    """A :class:`Mask2FormerCfg` from its ``asdict`` form (a checkpoint's ``cfg``).
+
+    Raises:
+        TypeError: keys that are not Mask2FormerCfg fields (another model's config).
+    """
     return Mask2FormerCfg(
         **{
             **d,
@@ -136,7 +142,7 @@ class Mask2Former:
         from cablesort.perception.checkpoint import load_checkpoint
 
         def build(d: dict[str, Any]) -> tuple[Mask2FormerCfg, torch.nn.Module]:
-            cfg = _cfg_from_dict(d)
+            cfg = cfg_from_dict(d)
             return cfg, build_model(cfg)
 
         cfg, net, meta = load_checkpoint(path, build)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -51,6 +51,7 @@ __all__ = [
     "train_model",
     "train_fastseg",
     "init_weights",
+    "init_arch",
 ]
 
 
@@ -310,6 +311,7 @@ class TrainAdapter(Protocol):
     """What the training loop needs of a model."""
 
     net: torch.nn.Module
+    cfg: Any  # the architecture dataclass (written to last.pt as ``model_cfg``)
     default_lr: float
 
     def loss(
@@ -396,6 +398,38 @@ def init_weights(net: torch.nn.Module, path: str | Path) -> list[str]:
     if unexpected:
         raise SpecError("--init", f"{path} has weights this network lacks: {unexpected[:3]}")
     return list(missing)
+
+
+def init_arch(model: str, path: str | Path) -> Any:
+    """The architecture (and inference settings) a checkpoint was trained with.
+
+    Reads a model checkpoint's ``cfg`` or a run's ``last.pt``'s ``model_cfg``, so that
+    ``--init CK`` rebuilds the network CK holds without repeating its architecture flags.
+
+    Returns:
+        A :class:`FastSegCfg` or ``Mask2FormerCfg``; ``None`` for a ``last.pt`` written before
+        runs recorded their architecture.
+
+    Raises:
+        SpecError: missing/unreadable file, or a checkpoint of another model.
+    """
+    if model == "fastseg":
+        from cablesort.perception.fastseg import cfg_from_dict
+    elif model == "mask2former":
+        from cablesort.perception.mask2former import cfg_from_dict
+    else:
+        raise SpecError("--init", f"fastseg or mask2former only, not {model!r}")
+
+    def use(ck: dict[str, Any]) -> Any:
+        d = ck.get("model_cfg") if "opt" in ck else ck["cfg"]
+        if d is None:
+            return None
+        try:
+            return cfg_from_dict(d)
+        except (TypeError, KeyError):
+            raise SpecError("--init", f"{path} is not a {model} checkpoint") from None
+
+    return read_checkpoint(path, "--init", "cannot start from", use)
 
 
 def train_model(
@@ -490,6 +524,7 @@ def train_model(
                     "step": step,
                     "best": best,
                     "cfg": {**cfg.__dict__},
+                    "model_cfg": asdict(adapter.cfg),
                     "meta": meta,
                 },
             )
