@@ -85,6 +85,30 @@ def test_covered_cable_is_not_chosen_and_grasps_avoid_crossings(calib):
         assert np.linalg.norm(p[:2] - site[:2]) >= GraspCfg().crossing_margin
 
 
+def test_two_cables_in_one_mask_are_not_grasped_across_their_junction(calib):
+    """A segmenter's merge: two crossing cables as one instance. The pair stays on one side of
+    the skeleton junction, on one cable, and a crossing margin away from it."""
+    k = px_per_m(calib)
+    y, xa, xb = H // 2, int(W / 2 - 0.22 * k), int(W / 2 + 0.22 * k)
+    m = np.zeros((H, W), np.uint8)
+    cv2.line(m, (xa, y), (xb, y), 1, 9)
+    cv2.line(m, (W // 2, y - int(0.2 * k)), (W // 2, y + int(0.2 * k)), 1, 9)
+    st = analyze(np.full((H, W, 3), 120, np.uint8), [m.astype(bool)])
+    (j,) = st.graphs[0].junctions
+    assert np.linalg.norm(j - (W / 2, y)) < 4
+    cfg = GraspCfg()
+    plan = plan_grasp(st, calib, cfg)
+    assert plan.ok and cfg.d_min <= plan.separation <= cfg.d_max
+    centre = calib.lift(j[None], plan.radius)[0]
+    rel = plan.xyz[:, :2] - centre[:2]
+    on_x = np.all(np.abs(rel[:, 1]) < 0.005)  # both on the horizontal cable, or both on the
+    on_y = np.all(np.abs(rel[:, 0]) < 0.005)  # vertical one
+    assert on_x or on_y
+    along = rel[:, 0] if on_x else rel[:, 1]
+    assert along[0] * along[1] > 0  # same side of the junction
+    assert np.all(np.abs(along) >= cfg.crossing_margin - 0.002)
+
+
 def test_least_covered_when_every_cable_is_under_another(calib):
     k = px_per_m(calib)
     img = np.full((H, W, 3), 90, np.uint8)

@@ -66,6 +66,40 @@ def test_loop_is_followed_through_its_own_crossing():
     assert abs(piece.length_px - true_len) < 0.06 * true_len
 
 
+def test_skeleton_junctions_are_branches_with_long_arms_only():
+    """An X or a T in one mask (two cables a segmenter merged) and a loop's self-crossing are
+    junctions; a bump on the outline, a diagonal line's staircase and a bend are not."""
+    from skimage.morphology import skeletonize
+
+    from cablesort.structure.centerline import skeleton_junctions
+
+    def junctions(m):
+        return skeleton_junctions(skeletonize(m), 1.5 * 9)
+
+    x = line_mask((40, 40), (280, 200)) | line_mask((40, 200), (280, 40))
+    (j,) = junctions(x)
+    assert np.linalg.norm(j - (160, 120)) < 4
+    t = line_mask((40, 60), (280, 60)) | line_mask((160, 60), (160, 200))
+    (j,) = junctions(t)
+    assert np.linalg.norm(j - (160, 60)) < 6
+    bumpy = line_mask((30, 120), (290, 120)).astype(np.uint8)
+    for c in (80, 150, 220):
+        cv2.circle(bumpy, (c, 125), 5, 1, -1)  # blobs on the outline: short skeleton spurs
+    assert len(junctions(bumpy.astype(bool))) == 0
+    assert len(junctions(line_mask((20, 10), (300, 230)))) == 0
+    bend = line_mask((40, 200), (160, 60)) | line_mask((160, 60), (280, 200))
+    assert len(junctions(bend)) == 0
+    m = np.zeros((300, 300), np.uint8)
+    u = np.linspace(-1.6, 1.6, 600)
+    cv2.polylines(
+        m, [np.c_[150 + 90 * (u**2 - 1), 150 + 60 * u * (u**2 - 1)].astype(np.int32)], False, 1, 7
+    )
+    (j,) = skeleton_junctions(skeletonize(m.astype(bool)), 1.5 * 7)
+    assert np.linalg.norm(j - (150, 150)) < 5  # the curve crosses itself at u = ±1
+    (piece,) = mask_pieces(x)
+    assert len(piece.junctions) == 1  # pieces carry them
+
+
 def draw_x(over_colour, under_colour, amodal=False):
     """Red horizontal cable over a blue vertical one (drawn in that order)."""
     img = np.full((H, W, 3), 90, np.uint8)

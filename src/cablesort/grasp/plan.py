@@ -3,9 +3,11 @@
 The target is a cable nothing lies on (the one with the longest graspable segment among them);
 if every cable is covered, the least covered one, with the reason recorded. On its segments,
 lifted to the table plane in metres, samples near the cable's own free ends, near any detected
-crossing, and closer to any other cable than a finger needs (which also catches shallow
-crossings the detector rejects as parallel neighbours) are excluded; a sliding pair search
-then picks two points on one continuous segment
+crossing, near a junction of its own skeleton (a self-crossing, or a second cable a segmenter
+merged into the mask: segments are also cut there, so a pair never spans one), and closer to
+any other cable than a finger needs (which also catches shallow crossings the detector rejects
+as parallel neighbours) are excluded; a sliding pair search then picks two points on one
+continuous segment
 that are ``d_min``..``d_max`` apart along the cable, maximising their clearance from the
 excluded zones. Tangents come from neighbouring centerline samples.
 """
@@ -32,7 +34,8 @@ class GraspCfg:
         d_min: Smallest arc distance between the two grasp points.
         d_max: Largest arc distance between them.
         end_margin: Keep-out along the cable from its free ends.
-        crossing_margin: Keep-out (horizontal distance) around every crossing of the target.
+        crossing_margin: Keep-out (horizontal distance) around every crossing of the target and
+            every junction of its skeleton.
         neighbour_margin: Free space a finger needs: no other cable's mask closer than this
             (a 2F-85 finger pre-opened to the cable diameter + 12 mm reaches r + 19 mm out).
         comfort_clearance: Clearance beyond which a wider pair is preferred to a safer one.
@@ -134,7 +137,10 @@ def _try_cable(
 
         occupied = np.logical_or.reduce(others)
         free_px = cv2.distanceTransform((~occupied).astype(np.uint8), cv2.DIST_L2, 5)
-    site_xyz = calib.lift(np.array([s.uv for s in sites]), radius) if sites else np.zeros((0, 3))
+    # keep-outs: its crossings, and its skeleton junctions (a self-crossing, or a second cable
+    # the segmenter merged into this mask: neither is a place for a finger)
+    hazards = [s.uv for s in sites] + list(g.junctions)
+    site_xyz = calib.lift(np.array(hazards), radius) if hazards else np.zeros((0, 3))
     best: tuple[float, GraspPlan] | None = None
     longest = 0.0
     for seg in g.segments:

@@ -11,13 +11,20 @@ extra visible pieces.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 from scipy import ndimage
 
-__all__ = ["CenterlineCfg", "Piece", "mask_pieces", "trace_skeleton", "resample"]
+__all__ = [
+    "CenterlineCfg",
+    "Piece",
+    "mask_pieces",
+    "trace_skeleton",
+    "skeleton_junctions",
+    "resample",
+]
 
 _NEIGH = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
 
@@ -48,10 +55,14 @@ class Piece:
     Attributes:
         uv: (N, 2) points (column, row), equally spaced by ``spacing_px``.
         width_px: Median mask width along it, px.
+        junctions: (K, 2) points (column, row) where the part's skeleton branches into three
+            or more long arms: a cable looping over itself, or two cables one mask holds
+            (a segmenter's merge). No single-cable stretch passes through one.
     """
 
     uv: np.ndarray
     width_px: float
+    junctions: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     @property
     def length_px(self) -> float:
@@ -169,6 +180,49 @@ def trace_skeleton(
     return pix[best].astype(float)
 
 
+def skeleton_junctions(skel: np.ndarray, radius: float) -> np.ndarray:
+    """Branch points of a skeleton with at least three arms reaching ``radius``.
+
+    Candidates are skeleton pixels with three or more 8-neighbours, grouped within ``radius``
+    (an X-shaped skeleton has two branch pixels about a width apart). A group is a junction
+    when the skeleton leaves the disc of ``radius`` around it at three or more separate places
+    on its rim: bumps of the mask outline make short spurs that never reach the rim, and the
+    staircase pixels of a diagonal line are not branch points at all.
+
+    Args:
+        skel: (H, W) bool one-pixel-wide skeleton.
+        radius: Arm length a branch needs, px (about 1.5 mask widths).
+
+    Returns:
+        (K, 2) junction points (column, row), px.
+    """
+    sk = skel.astype(np.uint8)
+    deg = ndimage.convolve(sk, np.ones((3, 3), np.uint8), mode="constant") - 1
+    cand = np.argwhere(skel & (deg >= 3)).astype(float)
+    if not len(cand):
+        return np.zeros((0, 2))
+    centres: list[np.ndarray] = []
+    left = cand
+    while len(left):
+        near = np.linalg.norm(left - left[0], axis=1) <= radius
+        centres.append(left[near].mean(axis=0))
+        left = left[~near]
+    h, w = skel.shape
+    rr = int(np.ceil(radius)) + 2
+    out = []
+    for c in centres:
+        r0, c0 = int(round(c[0])) - rr, int(round(c[1])) - rr
+        ys, xs = np.mgrid[r0 : r0 + 2 * rr + 1, c0 : c0 + 2 * rr + 1]
+        inside = (ys >= 0) & (ys < h) & (xs >= 0) & (xs < w)
+        crop = np.zeros(ys.shape, bool)
+        crop[inside] = skel[ys[inside], xs[inside]]
+        d = np.hypot(ys - c[0], xs - c[1])
+        rim = crop & (np.abs(d - radius) <= 1.5)
+        if ndimage.label(rim, structure=np.ones((3, 3)))[1] >= 3:
+            out.append(c[::-1])
+    return np.array(out, float).reshape(-1, 2)
+
+
 def _extend_to_boundary(uv: np.ndarray, mask: np.ndarray, max_px: float) -> np.ndarray:
     """Extend both ends of a (col, row) polyline along its end tangents while inside ``mask``."""
     h, w = mask.shape
@@ -248,7 +302,8 @@ def mask_pieces(mask: np.ndarray, cfg: CenterlineCfg | None = None) -> list[Piec
             ]
         uv = _extend_to_boundary(uv, part, max_px=width + 2)
         uv = resample(uv, cfg.spacing_px) + np.array([c0, r0], float)
-        piece = Piece(uv, width)
+        junctions = skeleton_junctions(skel, max(8.0, 1.5 * width)) + np.array([c0, r0], float)
+        piece = Piece(uv, width, junctions)
         if piece.length_px >= cfg.min_piece_px:
             pieces.append(piece)
     pieces.sort(key=lambda p: -p.length_px)

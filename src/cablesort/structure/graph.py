@@ -17,7 +17,8 @@ __all__ = ["Endpoint", "CrossingRef", "Segment", "CableGraph", "build_graph"]
 @dataclass(frozen=True)
 class Endpoint:
     """A piece end: ``free`` (a cable end), ``occluded`` (runs under another cable) or
-    ``border`` (leaves the image)."""
+    ``border`` (leaves the image); a segment's end can also be a ``junction`` (see
+    :attr:`Piece.junctions`)."""
 
     uv: np.ndarray
     kind: str
@@ -41,7 +42,7 @@ class Segment:
         piece: Index of the piece it lies on.
         uv: (N, 2) centerline points, px.
         ends: Kinds of its two ends (see :class:`Endpoint`; ``occluded`` also where a crossing
-            split it).
+            split it, ``junction`` where the skeleton branches).
     """
 
     piece: int
@@ -75,6 +76,11 @@ class CableGraph:
     segments: list[Segment] = field(default_factory=list)
 
     @property
+    def junctions(self) -> np.ndarray:
+        """(K, 2) skeleton junctions of all its pieces (column, row), px."""
+        return np.concatenate([np.zeros((0, 2)), *(p.junctions for p in self.pieces)])
+
+    @property
     def n_covering(self) -> int:
         """How many crossings lie on top of this instance."""
         return sum(c.role == "under" for c in self.crossings)
@@ -87,6 +93,7 @@ class CableGraph:
             "width_px": round(self.width_px, 2),
             "n_covering": self.n_covering,
             "endpoints": [{"uv": r(e.uv), "kind": e.kind} for e in self.endpoints],
+            "junctions": r(self.junctions),
             "crossings": [
                 {"site": c.site, "other": c.other, "role": c.role, "uv": r(c.uv)}
                 for c in self.crossings
@@ -125,7 +132,8 @@ def build_graph(
     """Endpoints, crossings and segments of instance ``i``.
 
     A piece is split where a site puts ``i`` under another instance and the piece runs through
-    it (overlapping masks); a piece end near such a site is ``occluded``.
+    it (overlapping masks), and where it runs through a junction of its own skeleton (two
+    cables in one mask, or a self-crossing); a piece end near such a site is ``occluded``.
     """
     h, w = shape
     width = max((p.width_px for p in pieces), default=0.0)
@@ -149,19 +157,21 @@ def build_graph(
         uv = piece.uv
         kinds = (end_kind(uv[0]), end_kind(uv[-1]))
         endpoints += [Endpoint(uv[0], kinds[0]), Endpoint(uv[-1], kinds[1])]
-        cuts = []
-        for s in under:
-            d = np.linalg.norm(uv - s.uv, axis=1)
+        cuts: dict[int, str] = {}
+        for q, kind in [(s.uv, "occluded") for s in under] + [
+            (j, "junction") for j in piece.junctions
+        ]:
+            d = np.linalg.norm(uv - q, axis=1)
             j = int(np.argmin(d))
             if d[j] <= 0.5 * width + 1.0 and 0 < j < len(uv) - 1:
-                cuts.append(j)
-        bounds = [0, *sorted(set(cuts)), len(uv) - 1]
+                cuts.setdefault(j, kind)
+        bounds = [0, *sorted(cuts), len(uv) - 1]
         for m in range(len(bounds) - 1):
             lo, hi = bounds[m], bounds[m + 1]
             if hi - lo < 2:
                 continue
-            e0 = kinds[0] if lo == 0 else "occluded"
-            e1 = kinds[1] if hi == len(uv) - 1 else "occluded"
+            e0 = kinds[0] if lo == 0 else cuts[lo]
+            e1 = kinds[1] if hi == len(uv) - 1 else cuts[hi]
             segments.append(Segment(k, uv[lo : hi + 1], (e0, e1)))
     segments.sort(key=lambda s: -s.length_px)
     return CableGraph(i, pieces, width, endpoints, refs, segments)
