@@ -180,14 +180,25 @@ def trace_skeleton(
     return pix[best].astype(float)
 
 
+# the 8 neighbours in circular order (bit k of a pixel's ring code), and per code (0..255) the
+# number of separate runs of skeleton around the ring (the crossing number) and of neighbours
+_RING = [(-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1)]
+_BRANCHES = np.array(
+    [sum((c >> k) & 1 and not (c >> ((k - 1) % 8)) & 1 for k in range(8)) for c in range(256)],
+    np.uint8,
+)
+_DEGREE = np.array([bin(c).count("1") for c in range(256)], np.uint8)
+
+
 def skeleton_junctions(skel: np.ndarray, radius: float) -> np.ndarray:
     """Branch points of a skeleton with at least three arms reaching ``radius``.
 
-    Candidates are skeleton pixels with three or more 8-neighbours, grouped within ``radius``
-    (an X-shaped skeleton has two branch pixels about a width apart). A group is a junction
-    when the skeleton leaves the disc of ``radius`` around it at three or more separate places
-    on its rim: bumps of the mask outline make short spurs that never reach the rim, and the
-    staircase pixels of a diagonal line are not branch points at all.
+    Candidates are skeleton pixels whose 8-neighbourhood holds three or more separate runs of
+    skeleton (the crossing number; a staircase pixel of a diagonal line has two) or four or
+    more skeleton pixels (a 2 x 2 block at a junction), grouped within ``radius`` (an X-shaped
+    skeleton has two branch pixels about a width apart). A group is a junction when the
+    skeleton leaves the disc of ``radius`` around it at three or more separate places on its
+    rim: bumps of the mask outline make short spurs that never reach the rim.
 
     Args:
         skel: (H, W) bool one-pixel-wide skeleton.
@@ -196,29 +207,26 @@ def skeleton_junctions(skel: np.ndarray, radius: float) -> np.ndarray:
     Returns:
         (K, 2) junction points (column, row), px.
     """
-    sk = skel.astype(np.uint8)
-    deg = ndimage.convolve(sk, np.ones((3, 3), np.uint8), mode="constant") - 1
-    cand = np.argwhere(skel & (deg >= 3)).astype(float)
-    if not len(cand):
+    pix = np.argwhere(skel)
+    if len(pix) < 4:
         return np.zeros((0, 2))
-    centres: list[np.ndarray] = []
-    left = cand
+    pad = np.pad(np.asarray(skel, bool), 1)
+    code = np.zeros(len(pix), np.int64)
+    for k, (dr, dc) in enumerate(_RING):
+        code |= pad[pix[:, 0] + 1 + dr, pix[:, 1] + 1 + dc].astype(np.int64) << k
+    left = pix[(_BRANCHES[code] >= 3) | (_DEGREE[code] >= 4)].astype(float)
+    out = []
     while len(left):
         near = np.linalg.norm(left - left[0], axis=1) <= radius
-        centres.append(left[near].mean(axis=0))
+        c = left[near].mean(axis=0)
         left = left[~near]
-    h, w = skel.shape
-    rr = int(np.ceil(radius)) + 2
-    out = []
-    for c in centres:
-        r0, c0 = int(round(c[0])) - rr, int(round(c[1])) - rr
-        ys, xs = np.mgrid[r0 : r0 + 2 * rr + 1, c0 : c0 + 2 * rr + 1]
-        inside = (ys >= 0) & (ys < h) & (xs >= 0) & (xs < w)
-        crop = np.zeros(ys.shape, bool)
-        crop[inside] = skel[ys[inside], xs[inside]]
-        d = np.hypot(ys - c[0], xs - c[1])
-        rim = crop & (np.abs(d - radius) <= 1.5)
-        if ndimage.label(rim, structure=np.ones((3, 3)))[1] >= 3:
+        rim = pix[np.abs(np.linalg.norm(pix - c, axis=1) - radius) <= 1.5]
+        if len(rim) < 3:
+            continue
+        lo = rim.min(axis=0)
+        img = np.zeros(tuple(rim.max(axis=0) - lo + 1), bool)
+        img[rim[:, 0] - lo[0], rim[:, 1] - lo[1]] = True
+        if ndimage.label(img, structure=np.ones((3, 3)))[1] >= 3:  # arms leaving the disc
             out.append(c[::-1])
     return np.array(out, float).reshape(-1, 2)
 
