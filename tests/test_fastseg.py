@@ -180,6 +180,26 @@ def test_init_takes_the_architecture_of_the_checkpoint(tiny_data, tmp_path, caps
     assert main([*args, "--out", str(tmp_path / "f"), "--refine", "-1"]) == 2
 
 
+def test_training_device_names_and_their_errors(tiny_data, tmp_path, capsys):
+    from cablesort.cli import main
+    from cablesort.errors import SpecError
+    from cablesort.perception.train import torch_device
+
+    assert torch_device("cpu") == torch.device("cpu")
+    for bad in ("gpu", "tpu:0", ""):
+        with pytest.raises(SpecError, match="^--device: cpu, cuda, cuda:N or N"):
+            torch_device(bad)
+    n = torch.cuda.device_count() if torch.cuda.is_available() else 0
+    with pytest.raises(SpecError, match="^--device: cuda:7: "):
+        torch_device("7") if n <= 7 else pytest.skip("8 GPUs here")
+    if n == 0:  # the CPU machine: asking for a GPU is one line, before any work is done
+        args = ["train", "--data", str(tiny_data / "ds"), "--out", str(tmp_path / "r")]
+        assert main([*args, "--device", "cuda", "--steps", "1"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err == "cablesort: error: --device: cuda: this torch has no CUDA device (CPU build?)"
+        assert not (tmp_path / "r" / "last.pt").exists()
+
+
 def test_sparse_bilinear_read_matches_cv2_resize():
     import cv2
 

@@ -116,8 +116,6 @@ def _cmd_train(a: argparse.Namespace) -> None:
 
     from cablesort.perception.train import TrainCfg, make_adapter, train_model
 
-    if a.device != "cpu":
-        raise CableSortError(f"--device: only 'cpu' is wired for {a.model}, got {a.device!r}")
     model_cfg = None
     if a.init is not None:  # the architecture of the checkpoint started from
         from cablesort.perception.train import init_arch
@@ -147,6 +145,7 @@ def _cmd_train(a: argparse.Namespace) -> None:
         lr=a.lr or adapter.default_lr,
         threads=a.threads or torch.get_num_threads(),
         data_weights=tuple(a.data_weights or ()),
+        device=a.device,
     )
     log = train_model(adapter, a.data, a.out, cfg, init=a.init)
     print(f"trained to step {log.get('step')}: {log} -> {a.out}/best.pt, {a.out}/last.pt")
@@ -348,7 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--lr", type=float, default=None, help="peak learning rate (default: per model)"
     )
     tr.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all)")
-    tr.add_argument("--device", default="cpu", help="cpu (yolov8-seg also takes a CUDA index)")
+    tr.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or a CUDA index N")
     tr.add_argument(
         "--init",
         default=None,

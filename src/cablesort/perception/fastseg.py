@@ -214,7 +214,7 @@ def discriminative_loss(
     push = emb.new_zeros(())
     if len(ids) > 1:
         d = torch.cdist(M, M)
-        off = ~torch.eye(len(ids), dtype=torch.bool)
+        off = ~torch.eye(len(ids), dtype=torch.bool, device=d.device)
         push = (F.relu(2 * delta_d - d[off]) ** 2).mean()
     reg = M.norm(dim=1).mean() * 1e-3
     return pull + push + reg
@@ -321,11 +321,12 @@ class FastSeg:
         import cv2
 
         h, w = rgb.shape[:2]
-        x = to_tensor(rgb, net_size(h, w, self.cfg.width))
-        if self.net.full[0].weight.is_contiguous(memory_format=torch.channels_last):
+        w0 = self.net.full[0].weight
+        x = to_tensor(rgb, net_size(h, w, self.cfg.width)).to(w0.device)
+        if w0.is_contiguous(memory_format=torch.channels_last):
             x = x.contiguous(memory_format=torch.channels_last)
         fg, emb = self.net(x)
-        fg, emb = fg.contiguous(), emb.contiguous()
+        fg, emb = fg.contiguous().cpu(), emb.contiguous().cpu()
         fg = fg[0].numpy()
         if fg.shape != (h, w):
             fg = cv2.resize(fg, (w, h), interpolation=cv2.INTER_LINEAR)

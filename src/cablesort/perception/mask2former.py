@@ -158,9 +158,10 @@ class Mask2Former:
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise SpecError("image", f"expected (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
         h, w = rgb.shape[:2]
-        out = self.net(pixel_values=to_tensor(rgb, net_size(h, w, self.cfg.width)))
-        cls_p = out.class_queries_logits[0].softmax(-1)[:, 0]  # (Q,) P(cable)
-        logits = out.masks_queries_logits[0]  # (Q, h/4, w/4)
+        dev = next(self.net.parameters()).device
+        out = self.net(pixel_values=to_tensor(rgb, net_size(h, w, self.cfg.width)).to(dev))
+        cls_p = out.class_queries_logits[0].softmax(-1)[:, 0].cpu()  # (Q,) P(cable)
+        logits = out.masks_queries_logits[0].cpu()  # (Q, h/4, w/4)
         prob = F.interpolate(logits[None], size=(h, w), mode="bilinear", align_corners=False)[0]
         prob = prob.sigmoid()
         on = prob > 0.5
@@ -192,6 +193,7 @@ class Mask2FormerAdapter:
     def loss(self, items, rng, cfg):
         from cablesort.perception.train import _augment, _label_image
 
+        dev = next(self.net.parameters()).device
         xs, masks, classes = [], [], []
         for path, anns, _ in items:
             rgb = read_rgb(path)
@@ -202,9 +204,10 @@ class Mask2FormerAdapter:
             xs.append(to_tensor(rgb, size)[0])
             ids = [i for i in np.unique(lab) if i > 0]
             m = np.stack([lab == i for i in ids]) if ids else np.zeros((0, *lab.shape), bool)
-            masks.append(torch.from_numpy(m.astype(np.float32)))
-            classes.append(torch.zeros(len(ids), dtype=torch.long))
-        out = self.net(pixel_values=torch.stack(xs), mask_labels=masks, class_labels=classes)
+            masks.append(torch.from_numpy(m.astype(np.float32)).to(dev))
+            classes.append(torch.zeros(len(ids), dtype=torch.long, device=dev))
+        x = torch.stack(xs).to(dev)
+        out = self.net(pixel_values=x, mask_labels=masks, class_labels=classes)
         return out.loss, {}
 
     def segmenter(self):

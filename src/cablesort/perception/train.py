@@ -52,6 +52,7 @@ __all__ = [
     "train_fastseg",
     "init_weights",
     "init_arch",
+    "torch_device",
 ]
 
 
@@ -73,6 +74,8 @@ class TrainCfg:
         data_weights: One weight per ``--data`` folder: a folder's share of the training
             images drawn is proportional to it (empty: every training image equally likely;
             e.g. ``(1, 1)`` draws 30 photos of your own as often as 900 synthetic images).
+        device: Torch device of the network and batches: ``cpu``, ``cuda``, ``cuda:N`` or a
+            bare CUDA index ``N`` (see :func:`torch_device`).
     """
 
     steps: int = 2000
@@ -85,6 +88,30 @@ class TrainCfg:
     threads: int = 2
     crop: int = 320
     data_weights: tuple[float, ...] = ()
+    device: str = "cpu"
+
+
+def torch_device(name: str) -> torch.device:
+    """``cpu``, ``cuda``, ``cuda:N`` or a bare index ``N`` as a torch device that exists here.
+
+    Raises:
+        SpecError: an unknown name, or a CUDA device this torch build or machine lacks.
+    """
+    name = str(name).strip()
+    if name.isdigit():
+        name = f"cuda:{name}"
+    try:
+        dev = torch.device(name)
+    except RuntimeError:
+        raise SpecError("--device", f"cpu, cuda, cuda:N or N, got {name!r}") from None
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise SpecError("--device", f"{name}: this torch has no CUDA device (CPU build?)")
+        if (dev.index or 0) >= torch.cuda.device_count():
+            raise SpecError("--device", f"{name}: only {torch.cuda.device_count()} CUDA devices")
+    elif dev.type != "cpu":
+        raise SpecError("--device", f"cpu, cuda, cuda:N or N, got {name!r}")
+    return dev
 
 
 Item = tuple[Path, list[dict[str, Any]], int]
@@ -342,7 +369,8 @@ class FastSegAdapter:
         self.fg_loss = fg_loss
 
     def loss(self, items, rng, cfg):
-        x, y, y_half = _batch(items, self.cfg, rng, cfg.crop)
+        dev = next(self.net.parameters()).device
+        x, y, y_half = (t.to(dev) for t in _batch(items, self.cfg, rng, cfg.crop))
         fg_logit, emb = self.net(x)
         loss, fl, disc = fastseg_loss(fg_logit, emb, y, y_half, self.cfg, self.fg_loss)
         return loss, {"fg": float(fl.item()), "disc": float(disc.item())}
@@ -446,6 +474,7 @@ def train_model(
     learning-rate schedule starts afresh).
     """
     cfg = cfg or TrainCfg()
+    device = torch_device(cfg.device)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     train_items, val_items, sizes = split_holdout(data, cfg.val_frac)
@@ -453,7 +482,7 @@ def train_model(
     items = train_items + val_items
     run = Path(run)
     run.mkdir(parents=True, exist_ok=True)
-    net = adapter.net
+    net = adapter.net.to(device)
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-4)
     step, best = 0, -1.0
     seeds = sorted(i for _, _, i in items)
