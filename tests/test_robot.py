@@ -183,3 +183,24 @@ def test_table1_trial_and_resume(tmp_path):
     assert s["flat"]["n"] == 1 and "Table I" in format_table1(s)
     bench_table1(tmp_path, trials=1, seed_start=20, workers=1, progress=False)
     assert len((tmp_path / "table1.jsonl").read_text().splitlines()) == 2  # resumed, not rerun
+
+
+def test_table1_from_pixels_plans_on_a_segmenters_masks(tmp_path):
+    """``masks=MODEL``: the plan comes from a segmenter's masks of the rendered image, its own
+    files; a missing checkpoint fails before any physics."""
+    from cablesort.bench.table1 import bench_table1, true_cable
+
+    seg = np.full((4, 6), -1, np.int32)
+    seg[:, :2], seg[:, 2:5] = 0, 2
+    assert true_cable(np.ones((4, 6), bool), seg, 3) == 2  # most of the mask shows cable 2
+    assert true_cable(seg < 0, seg, 3) == -1  # only background
+    with pytest.raises(SpecError, match="^--checkpoint: no such file"):
+        bench_table1(tmp_path, 1, 20, 1, masks="fastseg", checkpoint=str(tmp_path / "x.pt"))
+    assert not list(tmp_path.iterdir())
+    s = bench_table1(tmp_path, 1, 20, 1, ("flat",), progress=False, masks="classical")
+    (line,) = (tmp_path / "table1.classical.jsonl").read_text().splitlines()
+    r = json.loads(line)
+    assert r["masks"] == "classical" and r["pad"] == "flat" and "failure" in r
+    assert s["masks"] == "classical" and s["flat"]["n"] == 1
+    assert (tmp_path / "table1.classical.summary.json").is_file()
+    assert not (tmp_path / "table1.jsonl").exists()  # the oracle's file is not touched

@@ -237,12 +237,17 @@ def _cmd_bench(a: argparse.Namespace) -> None:
     if a.which == "table1":
         from cablesort.bench.table1 import bench_table1, format_table1
 
-        print(
-            format_table1(
-                bench_table1(a.out, trials=a.trials, seed_start=a.seed_start, workers=a.workers)
-            )
+        summary = bench_table1(
+            a.out,
+            trials=a.trials,
+            seed_start=a.seed_start,
+            workers=a.workers,
+            masks=a.model,
+            checkpoint=a.checkpoint,
         )
-        print(f"-> {a.out}/table1.jsonl, {a.out}/table1.summary.json")
+        print(format_table1(summary))
+        stem = "table1" if a.model == "gt" else f"table1.{a.model}"
+        print(f"-> {a.out}/{stem}.jsonl, {a.out}/{stem}.summary.json")
         return
     if a.which == "structure":
         from cablesort.bench.structure import bench_structure, format_structure
@@ -412,7 +417,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="benchmarks (seeds >= 10000; structure: the val split)")
     b.add_argument("which", choices=["sim-speed", "dataset-speed", "structure", "table1", "table2"])
-    b.add_argument("--checkpoint", default=None, help="table2: checkpoint of --model")
+    b.add_argument(
+        "--checkpoint", default=None, help="table1/table2/structure: checkpoint of --model"
+    )
     b.add_argument("--trials", type=int, default=50, help="table1: trials (scenes) per pad")
     b.add_argument("--seed-start", type=int, default=10000, help="table1: first scene seed")
     b.add_argument("--data", default=None, help="structure: dataset folder (val split)")
@@ -420,7 +427,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--model",
         default="gt",
-        help="structure: masks source ('gt'); table2: one model (default: all)",
+        help="structure/table1: masks source ('gt' = true masks, or a segmenter on the "
+        "rendered image); table2: one model (default: all)",
     )
     b.add_argument("--limit", type=int, default=None, help="structure: at most N images")
     b.add_argument("--scenes", type=int, default=3, help="sim-speed: scenes per cable count")

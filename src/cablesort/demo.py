@@ -11,8 +11,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from cablesort.io import atomic_write_json, ensure_writable_dir, write_png
 
 __all__ = ["run_demo"]
@@ -31,38 +29,28 @@ def run_demo(
     ``plan.png`` (Fig. 3 style: masks, centerlines, crossings, grasp points, tangents),
     ``grasp.png`` / ``lift.png`` / ``move.png`` (camera after each stage), ``demo.json``.
     """
-    from cablesort.bench.table1 import run_trial, settle_and_capture
-    from cablesort.grasp import Calibration, plan_grasp
-    from cablesort.perception.instance import label_image
+    from cablesort.bench.table1 import prepare_scene, run_trial
+    from cablesort.perception.instance import Instance, label_image
     from cablesort.perception.segmenter import get_segmenter
-    from cablesort.sim.scene import sample_scene
-    from cablesort.structure import analyze
     from cablesort.viz import overlay_instances, overlay_plan
 
     root = ensure_writable_dir(out)
     seg = get_segmenter(model, checkpoint)  # fail before any physics if the model is missing
-    scene = sample_scene(seed)
-    rgb, gt, state = settle_and_capture(scene)
+    prep = prepare_scene(seed, seg)  # settle, render, segment, structure, plan
+    scene, rgb, masks, plan = prep["scene"], prep["rgb"], prep["masks"], prep["plan"]
     write_png(root / "scene.png", rgb)
-    inst = seg.predict(rgb)
-    masks = [i.mask for i in inst]
-    write_png(root / "segmentation.png", overlay_instances(rgb, label_image(inst, rgb.shape[:2])))
-    st = analyze(rgb, masks)
-    plan = plan_grasp(st, Calibration(scene.camera.K, scene.camera.T_world_cam, 0.0))
-    write_png(root / "plan.png", overlay_plan(rgb, st, plan))
+    lab = label_image([Instance(m, 1.0) for m in masks], rgb.shape[:2])
+    write_png(root / "segmentation.png", overlay_instances(rgb, lab))
+    write_png(root / "plan.png", overlay_plan(rgb, prep["structure"], plan))
     rec: dict[str, Any] = {
         "seed": seed,
         "model": model,
         "pad": pad,
         "n_cables": scene.n_cables,
-        "n_instances": len(inst),
+        "n_instances": len(masks),
         "plan": plan.to_dict(),
     }
-    target = -1
-    if plan.ok:  # which true cable did the model's target mask pick (for the physics flags)
-        m = masks[plan.target]
-        votes = np.bincount(gt[m & (gt >= 0)], minlength=scene.n_cables)
-        target = int(votes.argmax()) if votes.sum() else -1
+    target = prep["target"]  # the true cable the model's target mask shows
     rec["target_cable"] = target
     if target < 0:
         rec["failure"] = f"no_plan:{plan.reason}" if not plan.ok else "target_not_a_cable"
@@ -71,8 +59,7 @@ def run_demo(
         def shot(stage: str, world: Any) -> None:
             write_png(root / f"{stage}.png", world.render_rgb())
 
-        prepared = {"scene": scene, "state": state, "plan": plan, "target": target}
-        rec["trial"] = run_trial(seed, pad, prepared, snapshot=shot)
+        rec["trial"] = run_trial(seed, pad, prep, snapshot=shot)
         rec["failure"] = rec["trial"]["failure"]
     rec["reached"] = "move" if rec.get("trial", {}).get("move") else rec["failure"] or "nothing"
     atomic_write_json(root / "demo.json", rec, indent=1)

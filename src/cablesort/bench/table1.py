@@ -1,7 +1,8 @@
 """``cablesort bench table1``: gripper pads compared on grasp → lift 10 cm → lateral move 10 cm.
 
 Per scene seed (from 10000 up) the pile is settled once without the robot, rendered, and planned
-(ground-truth masks through the structure-aware planner: the oracle configuration); the settled
+(ground-truth masks through the structure-aware planner: the oracle configuration; or, with
+``masks=MODEL``, a segmenter's masks of the rendered image: pixels to physics); the settled
 pile state and the grasp points are then given to a robot world for each pad, so both pads see
 the same scene and the same grasp points. Flags come from the physics
 (:mod:`cablesort.control.flags`). One JSON line per trial is appended as it ends; a rerun skips
@@ -26,7 +27,14 @@ from cablesort.bench.stats import wilson
 from cablesort.errors import SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir
 
-__all__ = ["PAPER_TABLE1", "prepare_scene", "run_trial", "bench_table1", "format_table1"]
+__all__ = [
+    "PAPER_TABLE1",
+    "true_cable",
+    "prepare_scene",
+    "run_trial",
+    "bench_table1",
+    "format_table1",
+]
 
 PAPER_TABLE1 = {
     "flat": {"grasp": 0.48, "lift": 0.44, "move": 0.38, "slip_disturb": 0.34},
@@ -53,12 +61,30 @@ def settle_and_capture(scene: Any) -> tuple[np.ndarray, np.ndarray, tuple]:
     return rgb, seg, state
 
 
-def prepare_scene(seed: int) -> dict[str, Any]:
+def true_cable(mask: np.ndarray, seg: np.ndarray, n_cables: int) -> int:
+    """The true cable most of a (predicted) mask's pixels show; -1 if it covers none.
+
+    Args:
+        mask: (H, W) bool instance mask.
+        seg: (H, W) int32 true cable index per pixel (-1 background).
+        n_cables: Cables in the scene.
+    """
+    votes = np.bincount(seg[mask & (seg >= 0)], minlength=n_cables)
+    return int(votes.argmax()) if votes.sum() else -1
+
+
+def prepare_scene(seed: int, segmenter: Any = None) -> dict[str, Any]:
     """Settle, render and plan one scene without the robot.
+
+    Args:
+        seed: Scene seed.
+        segmenter: A :class:`~cablesort.perception.Segmenter` whose masks of the rendered image
+            are planned on; None: the true masks (oracle).
 
     Returns:
         ``scene`` (SceneSpec), ``state`` (qpos, qvel, plastic of the settled pile), ``plan``
-        (GraspPlan) and ``target`` (ground-truth cable index), or ``error``.
+        (GraspPlan), ``target`` (ground-truth cable index the planned instance shows; -1 if
+        none), ``rgb``, ``masks`` (the instance masks planned on).
     """
     from cablesort.grasp import Calibration, plan_grasp
     from cablesort.sim.scene import sample_scene
@@ -66,11 +92,29 @@ def prepare_scene(seed: int) -> dict[str, Any]:
 
     scene = sample_scene(seed)
     rgb, seg, state = settle_and_capture(scene)
-    labels = [i for i in range(scene.n_cables) if (seg == i).any()]
-    st = analyze(rgb, [seg == i for i in labels])
+    if segmenter is None:
+        labels = [i for i in range(scene.n_cables) if (seg == i).any()]
+        masks = [seg == i for i in labels]
+    else:
+        masks = [i.mask for i in segmenter.predict(rgb)]
+    st = analyze(rgb, masks)
     plan = plan_grasp(st, Calibration(scene.camera.K, scene.camera.T_world_cam, 0.0))
-    target = labels[plan.target] if plan.ok else -1
-    return {"scene": scene, "state": state, "plan": plan, "target": target}
+    target = -1
+    if plan.ok:
+        target = (
+            labels[plan.target]
+            if segmenter is None
+            else true_cable(masks[plan.target], seg, scene.n_cables)
+        )
+    return {
+        "scene": scene,
+        "state": state,
+        "plan": plan,
+        "target": target,
+        "rgb": rgb,
+        "masks": masks,
+        "structure": st,
+    }
 
 
 def run_trial(
@@ -107,6 +151,8 @@ def run_trial(
     plan, target = prep["plan"], prep["target"]
     if not plan.ok:
         return {**rec, "failure": f"no_plan:{plan.reason}"}
+    if target < 0:  # a segmenter's instance that shows no cable (table texture, shadow)
+        return {**rec, "failure": "target_not_a_cable"}
     robot = RobotCfg(gripper=GripperCfg(pad=pad))
     try:
         w = World(prep["scene"], robot=robot)
@@ -161,12 +207,32 @@ def run_trial(
     return rec
 
 
-def _seed_job(seed: int, pads: tuple[str, ...]) -> list[dict[str, Any]]:
-    prep = prepare_scene(seed)
+_SEGMENTERS: dict[tuple[str, str | None], Any] = {}  # one per worker process and model
+
+
+def _segmenter(masks: str, checkpoint: str | None) -> Any:
+    if masks == "gt":
+        return None
+    if (masks, checkpoint) not in _SEGMENTERS:
+        from cablesort.perception.segmenter import get_segmenter
+
+        _SEGMENTERS[masks, checkpoint] = get_segmenter(masks, checkpoint)
+    return _SEGMENTERS[masks, checkpoint]
+
+
+def _seed_job(
+    seed: int, pads: tuple[str, ...], masks: str = "gt", checkpoint: str | None = None
+) -> list[dict[str, Any]]:
+    if masks != "gt":
+        import torch
+
+        torch.set_num_threads(1)  # one process per core
+    prep = prepare_scene(seed, _segmenter(masks, checkpoint))
     out = []
     for pad in pads:
         r = run_trial(seed, pad, prep)
         r["target"] = prep["target"]
+        r["masks"] = masks
         out.append(r)
     return out
 
@@ -178,14 +244,23 @@ def bench_table1(
     workers: int = 1,
     pads: tuple[str, ...] = ("flat", "eagle_claw"),
     progress: bool = True,
+    masks: str = "gt",
+    checkpoint: str | None = None,
 ) -> dict[str, Any]:
-    """Run (or resume) Table I; returns the summary also written to ``table1.summary.json``."""
+    """Run (or resume) Table I; returns the summary also written to ``table1.summary.json``.
+
+    ``masks``: ``gt`` (oracle masks; ``table1.jsonl``, ``table1.summary.json``) or a registered
+    segmenter planned on from pixels (``table1.<masks>.jsonl``, ``table1.<masks>.summary.json``;
+    ``checkpoint``: its weights, default the shipped ones).
+    """
     if trials < 1:
         raise SpecError("--trials", f"must be >= 1, got {trials}")
     if workers < 1:
         raise SpecError("--workers", f"must be >= 1, got {workers}")
+    _segmenter(masks, checkpoint)  # a missing model or checkpoint fails before any physics
     root = ensure_writable_dir(out)
-    path = root / "table1.jsonl"
+    stem = "table1" if masks == "gt" else f"table1.{masks}"
+    path = root / f"{stem}.jsonl"
     done: dict[tuple[int, str], dict[str, Any]] = {}
     if path.exists():
         for line in path.read_text().splitlines():
@@ -211,10 +286,10 @@ def bench_table1(
 
         if workers == 1:
             for s in todo:
-                write(_seed_job(s, pads))
+                write(_seed_job(s, pads, masks, checkpoint))
         else:
             with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-                futs = {pool.submit(_seed_job, s, pads): s for s in todo}
+                futs = {pool.submit(_seed_job, s, pads, masks, checkpoint): s for s in todo}
                 for fu in as_completed(futs):
                     try:
                         write(fu.result())
@@ -245,14 +320,15 @@ def bench_table1(
             fails[key] = fails.get(key, 0) + 1
         summary[pad]["outcomes"] = fails
     summary["hardware"] = f"{platform.machine()} CPU"
-    atomic_write_json(root / "table1.summary.json", summary, indent=1)
+    summary["masks"] = masks
+    atomic_write_json(root / f"{stem}.summary.json", summary, indent=1)
     return summary
 
 
 def format_table1(summary: dict[str, Any]) -> str:
     """Paper's Table I beside ours (with 95 % Wilson intervals)."""
     lines = [
-        "Table I  (paper | ours [95% CI])",
+        f"Table I  (paper | ours [95% CI]; masks: {summary.get('masks', 'gt')})",
         f"{'pad':<11}" + "".join(f"{k:>26}" for k in FLAGS),
     ]
     for pad in ("flat", "eagle_claw"):
