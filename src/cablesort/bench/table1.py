@@ -84,7 +84,7 @@ def prepare_scene(seed: int, segmenter: Any = None) -> dict[str, Any]:
     Returns:
         ``scene`` (SceneSpec), ``state`` (qpos, qvel, plastic of the settled pile), ``plan``
         (GraspPlan), ``target`` (ground-truth cable index the planned instance shows; -1 if
-        none), ``rgb``, ``masks`` (the instance masks planned on).
+        none), ``rgb``, ``masks`` (the instance masks planned on) and ``structure``.
     """
     from cablesort.grasp import Calibration, plan_grasp
     from cablesort.sim.scene import sample_scene

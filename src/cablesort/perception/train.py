@@ -435,8 +435,9 @@ def init_arch(model: str, path: str | Path) -> Any:
     ``--init CK`` rebuilds the network CK holds without repeating its architecture flags.
 
     Returns:
-        A :class:`FastSegCfg` or ``Mask2FormerCfg``; ``None`` for a ``last.pt`` written before
-        runs recorded their architecture.
+        A :class:`FastSegCfg` or ``Mask2FormerCfg``; ``None`` for a file without one (a
+        ``last.pt`` written before runs recorded their architecture, bare weights): the
+        architecture flags decide.
 
     Raises:
         SpecError: missing/unreadable file, or a checkpoint of another model.
@@ -449,7 +450,7 @@ def init_arch(model: str, path: str | Path) -> Any:
         raise SpecError("--init", f"fastseg or mask2former only, not {model!r}")
 
     def use(ck: dict[str, Any]) -> Any:
-        d = ck.get("model_cfg") if "opt" in ck else ck["cfg"]
+        d = ck.get("model_cfg") if "opt" in ck else ck.get("cfg")
         if d is None:
             return None
         try:
