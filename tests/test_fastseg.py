@@ -363,3 +363,30 @@ def test_cablesort_val_seeds_are_refused_for_training_and_tuning(tmp_path):
     with pytest.raises(SpecError, match="^--data: .*val holds CableSort seeds >= 9000"):
         tune_fastseg(None, tmp_path / "val", tmp_path / "t.pt")  # refused before any loading
     assert len(split_holdout(tmp_path / "own", 0.1)[1]) == 1  # your own photos: any ids
+
+
+def test_split_crossings_unless_the_embeddings_say_one_cable():
+    """fastseg splits a merged X at its junction; with ``split_rejoin`` the parts rejoin when
+    their embeddings agree (one cable), and stay apart when they differ (two cables)."""
+    from dataclasses import replace
+
+    import cv2
+
+    from cablesort.perception.fastseg import FastSegCfg, instances_from_outputs
+    from cablesort.perception.segmenter import PostFilterCfg
+
+    h, w = 240, 320
+    a, b = np.zeros((h, w), np.uint8), np.zeros((h, w), np.uint8)
+    cv2.line(a, (20, 120), (300, 120), 1, 9)
+    cv2.line(b, (160, 10), (160, 230), 1, 9)
+    fg = np.where(a | b, 0.95, 0.02).astype(np.float32)
+    # the embedding grouping itself merges them: both cables' embeddings within one radius
+    lo = cv2.resize((b & ~a).astype(np.float32), (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+    cfg = FastSegCfg(post=PostFilterCfg(min_area=60, split_junctions=True))
+    for gap, rejoin, n in [(0.0, 0.0, 2), (0.0, 0.5, 1), (1.2, 0.5, 2)]:
+        emb = np.zeros((6, h // 2, w // 2), np.float32)
+        emb[0] = gap * lo  # vertical cable shifted by `gap` in embedding space
+        c = replace(cfg, split_rejoin=rejoin)
+        assert len(instances_from_outputs(fg, emb, c)) == n, (gap, rejoin)
+    off = replace(cfg, post=PostFilterCfg(min_area=60))
+    assert len(instances_from_outputs(fg, np.zeros((6, h // 2, w // 2), np.float32), off)) == 1

@@ -70,6 +70,9 @@ class FastSegCfg:
         group_radius: Embedding radius of one greedy group (0: from the loss margins, 1.5).
         max_half_width: Instances thicker than this (90th percentile of the distance to their
             boundary, px at ``width``; 0 = no limit) are not cables (blobs, dark corners).
+        split_rejoin: With ``post.split_junctions``: parts of a split mask whose mean
+            embeddings lie closer than this rejoin (one cable whose loop an occluder broke
+            looks like two crossing cables; 0 = parts never rejoin).
     """
 
     width: int = 640
@@ -87,6 +90,7 @@ class FastSegCfg:
     core_threshold: float = 0.0
     group_radius: float = 0.0
     max_half_width: float = 0.0
+    split_rejoin: float = 0.0
     post: PostFilterCfg = field(default_factory=lambda: PostFilterCfg(min_score=0.5, min_area=60))
 
 
@@ -401,7 +405,27 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
         m = lab == k
         if m.any() and _half_width(m) <= max_hw:
             insts.append(Instance(m, float(fg[m].mean())))
+    if cfg.post.split_junctions:  # here, where the embeddings can veto a split
+        insts = [i for inst in insts for i in _split(inst, fg, emb, cfg)]
+        return postfilter(insts, replace(cfg.post, split_junctions=False))
     return postfilter(insts, cfg.post)
+
+
+def _split(inst: Instance, fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> list[Instance]:
+    """An instance split at its skeleton junctions; parts whose mean embeddings (D,) lie within
+    ``cfg.split_rejoin`` of each other (single linkage) are one cable again."""
+    from scipy.cluster.hierarchy import fcluster, linkage
+
+    from cablesort.structure.split import split_at_junctions
+
+    parts = split_at_junctions(inst.mask, min_area=cfg.post.min_area)
+    if len(parts) > 1 and cfg.split_rejoin > 0:
+        mus = np.stack([_sample_bilinear(emb, *np.nonzero(p), p.shape).mean(0) for p in parts])
+        lab = fcluster(linkage(mus, "single"), cfg.split_rejoin, criterion="distance")
+        parts = [np.any([parts[i] for i in np.flatnonzero(lab == k)], axis=0) for k in set(lab)]
+    if len(parts) == 1:
+        return [inst]
+    return [Instance(p, float(fg[p].mean()), inst.label) for p in parts]
 
 
 def _sample_bilinear(

@@ -16,6 +16,8 @@ __all__ = [
     "Segmenter",
     "PostFilterCfg",
     "postfilter",
+    "split_instances",
+    "JunctionSplit",
     "register",
     "get_segmenter",
     "registered",
@@ -42,16 +44,23 @@ class PostFilterCfg:
         min_score: Drop instances below this confidence.
         min_area: Drop masks smaller than this many pixels.
         dup_iou: Of two masks overlapping more than this IoU, keep the higher-scoring one.
+        split_junctions: First split every mask that holds several cables crossing (two or
+            more straight-through chains at its skeleton's junctions,
+            :func:`cablesort.structure.split.split_at_junctions`); the parts keep the score.
     """
 
     min_score: float = 0.5
     min_area: int = 60
     dup_iou: float = 0.7
+    split_junctions: bool = False
 
 
 def postfilter(instances: list[Instance], cfg: PostFilterCfg | None = None) -> list[Instance]:
-    """Confidence, area and duplicate-IoU filtering, highest score first."""
+    """Junction splitting (if on), confidence, area and duplicate-IoU filtering, highest score
+    first."""
     cfg = cfg or PostFilterCfg()
+    if cfg.split_junctions:
+        instances = split_instances(instances, cfg.min_area)
     keep = [i for i in instances if i.score >= cfg.min_score and int(i.mask.sum()) >= cfg.min_area]
     keep.sort(key=lambda i: -i.score)
     out: list[Instance] = []
@@ -68,6 +77,31 @@ def postfilter(instances: list[Instance], cfg: PostFilterCfg | None = None) -> l
             out.append(inst)
             kept_px.append(px)
     return out
+
+
+def split_instances(instances: list[Instance], min_area: int = 0) -> list[Instance]:
+    """Each instance split into the cables it holds (crossing cables given one mask; parts
+    under ``min_area`` px stay with a neighbour); the parts keep its score and label."""
+    from cablesort.structure.split import split_at_junctions
+
+    return [
+        Instance(part, inst.score, inst.label)
+        for inst in instances
+        for part in split_at_junctions(inst.mask, min_area=min_area)
+    ]
+
+
+class JunctionSplit:
+    """Any :class:`Segmenter` with :func:`split_instances` applied to its output (named
+    ``<name>+split``): a plug-in model gets the same structure-aware post-step."""
+
+    def __init__(self, inner: Segmenter) -> None:
+        self.inner = inner
+        self.name = f"{inner.name}+split"
+
+    def predict(self, rgb: np.ndarray) -> list[Instance]:
+        """Instances of an (H, W, 3) uint8 RGB image, merged crossings split."""
+        return split_instances(self.inner.predict(rgb))
 
 
 _REGISTRY: dict[str, Callable[[Path | None], Segmenter]] = {}
@@ -123,14 +157,23 @@ def _load_builtin() -> None:
 
 
 def get_segmenter(name: str, checkpoint: str | Path | None = None) -> Segmenter:
-    """Build a registered segmenter.
+    """Build a registered segmenter; ``<name>+split`` wraps it in :class:`JunctionSplit`.
 
     Raises:
         SpecError: unknown name (listing the valid ones) or a missing checkpoint.
     """
     _load_builtin()
-    if name not in _REGISTRY:
-        raise SpecError("--model", f"unknown model {name!r}; registered: {sorted(_REGISTRY)}")
+    base, plus, suffix = name.partition("+")
+    if plus and suffix != "split":
+        raise SpecError(
+            "--model", f"unknown model suffix {'+' + suffix!r}; the one there is: +split"
+        )
+    if base not in _REGISTRY:
+        raise SpecError(
+            "--model",
+            f"unknown model {base!r}; registered: {sorted(_REGISTRY)} (each also as <name>+split)",
+        )
     if checkpoint is not None and not Path(checkpoint).is_file():
         raise SpecError("--checkpoint", f"no such file: {checkpoint}")
-    return _REGISTRY[name](Path(checkpoint) if checkpoint else None)
+    seg = _REGISTRY[base](Path(checkpoint) if checkpoint else None)
+    return JunctionSplit(seg) if plus else seg

@@ -1,7 +1,8 @@
 """Post-processing thresholds of fastseg, chosen on the training hold-out (never on val seeds).
 
 The network runs once per hold-out image; the settings (foreground threshold, grouping radius,
-centre merge distance, core threshold, smallest piece, smallest instance) are chosen by
+centre merge distance, core threshold, smallest piece, smallest instance, splitting masks at
+skeleton junctions) are chosen by
 coordinate descent over a grid (each setting in turn, the others held, two sweeps), scored from
 the cached outputs by the mean of the three Table II quality metrics (InstmIoU, SemIoU, F1:
 InstmIoU alone ignores false-positive instances, which the planner cannot), and the best is
@@ -31,6 +32,8 @@ DEFAULT_GRID: dict[str, tuple[float, ...]] = {
     "core_threshold": (0.0, 0.8),
     "group_radius": (1.5, 2.0, 2.5),
     "max_half_width": (0.0, 8.0, 12.0),
+    "split_junctions": (0.0, 1.0),
+    "split_rejoin": (0.0, 0.5, 0.8),
 }
 
 
@@ -68,7 +71,13 @@ def tune_fastseg(
             core_threshold=p["core_threshold"],
             group_radius=p["group_radius"],
             max_half_width=p["max_half_width"],
-            post=PostFilterCfg(seg.cfg.post.min_score, int(p["min_area"]), seg.cfg.post.dup_iou),
+            split_rejoin=p["split_rejoin"],
+            post=PostFilterCfg(
+                seg.cfg.post.min_score,
+                int(p["min_area"]),
+                seg.cfg.post.dup_iou,
+                split_junctions=bool(p["split_junctions"]),
+            ),
         )
 
     def score(p: dict[str, float]):
@@ -89,6 +98,8 @@ def tune_fastseg(
         "group_radius": c.group_radius or 1.5 * c.delta_v + 0.5 * (c.delta_d - c.delta_v),
         "min_area": c.post.min_area,
         "max_half_width": c.max_half_width,
+        "split_junctions": float(c.post.split_junctions),
+        "split_rejoin": c.split_rejoin,
     }
 
     def objective(a) -> float:

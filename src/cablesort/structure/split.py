@@ -1,0 +1,262 @@
+"""Split an instance mask that holds several cables at its skeleton junctions.
+
+A segmenter that gives two crossing cables one mask (the commonest instance error of ours: same-
+coloured cables whose embeddings do not separate) leaves an X- or T-shaped skeleton. Around each
+junction (:func:`~cablesort.structure.centerline.skeleton_junctions`) the skeleton is cut out,
+the arms leaving the cut disc are paired by straight continuation (a cable goes on through a
+crossing, bending little), and the branches joined through pairs form *chains*. One chain means
+one cable (a cable crossing itself joins up through its loop); several chains, each long enough
+to be a cable, split the mask: every pixel goes to the chain nearest to it in the image.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from cablesort.structure.centerline import skeleton_junctions
+
+__all__ = ["SplitCfg", "split_at_junctions", "split_instances"]
+
+
+@dataclass(frozen=True)
+class SplitCfg:
+    """Junction splitting settings.
+
+    Attributes:
+        max_bend_deg: Two arms pair up (one cable going through) when they bend less than this
+            from a straight line, deg.
+        min_chain_widths: A chain shorter than this many mask widths (skeleton length) is a
+            stub of the chain it touches, not a cable of its own.
+        max_hole_area: Holes in the mask up to this area (px) are filled before skeletonising.
+    """
+
+    max_bend_deg: float = 50.0
+    min_chain_widths: float = 6.0
+    max_hole_area: int = 64
+
+
+class _Union:
+    """Union-find over branch labels 1..n."""
+
+    def __init__(self, n: int) -> None:
+        self.p = list(range(n + 1))
+
+    def find(self, a: int) -> int:
+        while self.p[a] != a:
+            self.p[a] = self.p[self.p[a]]
+            a = self.p[a]
+        return a
+
+    def join(self, a: int, b: int) -> None:
+        self.p[self.find(a)] = self.find(b)
+
+
+def _label8(img: np.ndarray) -> tuple[np.ndarray, int]:
+    """8-connected components of a bool image: (labels int32, count without background)."""
+    n, lab = cv2.connectedComponents(img.astype(np.uint8), connectivity=8)
+    return lab, n - 1
+
+
+def _fill_small_holes(mask: np.ndarray, max_area: int) -> np.ndarray:
+    """``mask`` (bool) with its holes of up to ``max_area`` px (contour area) filled."""
+    u8 = mask.astype(np.uint8)
+    contours, hier = cv2.findContours(u8, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    if hier is None:
+        return mask
+    small = [
+        c
+        for c, h in zip(contours, hier[0], strict=True)
+        if h[3] >= 0 and cv2.contourArea(c) <= max_area  # a hole: has a parent
+    ]
+    if not small:
+        return mask
+    cv2.drawContours(u8, small, -1, 1, -1)
+    return u8 > 0
+
+
+def _arms(
+    branches: np.ndarray, region: np.ndarray, reach: float
+) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """Arms leaving one junction region: where skeleton branches start outside it.
+
+    Args:
+        branches: (h, w) int branch labels (0 = none), the skeleton minus every junction disc.
+        region: (h, w) bool, one connected union of junction discs.
+        reach: Length of arm (px from the region) over which its direction is measured.
+
+    Returns:
+        (branch label, start point (col, row), unit outward tangent) per arm.
+    """
+    rows, cols = np.flatnonzero(region.any(axis=1)), np.flatnonzero(region.any(axis=0))
+    m = int(np.ceil(reach)) + 3
+    y0, x0 = max(rows[0] - m, 0), max(cols[0] - m, 0)
+    y1, x1 = min(rows[-1] + m + 1, region.shape[0]), min(cols[-1] + m + 1, region.shape[1])
+    reg, br = region[y0:y1, x0:x1], branches[y0:y1, x0:x1]
+    dreg = cv2.distanceTransform((~reg).astype(np.uint8), cv2.DIST_L2, 5)
+    lab, n = _label8((br > 0) & (dreg <= reach))
+    out = []
+    for k in range(1, n + 1):
+        r, c = np.nonzero(lab == k)
+        d = dreg[r, c]
+        if d.min() > 2.5:  # a piece of branch near the region that does not leave it
+            continue
+        start = d <= d.min() + 1.5
+        far = d >= d.max() - 1.5
+        p0 = np.array([c[start].mean() + x0, r[start].mean() + y0])
+        p1 = np.array([c[far].mean() + x0, r[far].mean() + y0])
+        v = p1 - p0
+        nv = float(np.linalg.norm(v))
+        if nv > 1.0:
+            b = int(np.bincount(br[r, c]).argmax())
+            out.append((b, p0, v / nv))
+    return out
+
+
+def _offset(pa: np.ndarray, ta: np.ndarray, pb: np.ndarray) -> float:
+    """Distance of point ``pb`` from the line through ``pa`` along unit ``ta``, px."""
+    d = pb - pa
+    return float(abs(d[0] * ta[1] - d[1] * ta[0]))
+
+
+def split_at_junctions(
+    mask: np.ndarray, cfg: SplitCfg | None = None, min_area: int = 0
+) -> list[np.ndarray]:
+    """The cables one instance mask holds.
+
+    Args:
+        mask: (H, W) bool instance mask.
+        cfg: Settings.
+        min_area: A part smaller than this (px) goes to the part it borders most (an instance
+            filter would drop it, and the foreground with it).
+
+    Returns:
+        (H, W) bool masks partitioning ``mask``: ``[mask]`` itself unless its skeleton has
+        junctions whose arms pair up into two or more cable-long chains.
+    """
+    from skimage.morphology import skeletonize
+
+    cfg = cfg or SplitCfg()
+    mask = np.asarray(mask, bool)
+    if mask.sum() < 30:
+        return [mask]
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    r0, c0 = max(rows[0] - 2, 0), max(cols[0] - 2, 0)
+    r1, c1 = min(rows[-1] + 3, mask.shape[0]), min(cols[-1] + 3, mask.shape[1])
+    crop = _fill_small_holes(mask[r0:r1, c0:c1], cfg.max_hole_area)
+    skel = skeletonize(crop)
+    dist = cv2.distanceTransform(np.pad(crop.astype(np.uint8), 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    sk = np.argwhere(skel)
+    if len(sk) < 4:
+        return [mask]
+    width = float(2 * np.median(dist[sk[:, 0], sk[:, 1]]) - 1)
+    radius = max(8.0, 1.5 * width)
+    junctions = skeleton_junctions(skel, radius)  # (K, 2) col, row
+    if not len(junctions):
+        return [mask]
+    discs = np.zeros(skel.shape, np.uint8)
+    for jc in junctions:
+        cv2.circle(discs, (int(round(jc[0])), int(round(jc[1]))), int(round(radius)), 1, -1)
+    inside = discs > 0
+    branches, n = _label8(skel & ~inside)
+    if n < 2:
+        return [mask]
+    regions, n_regions = _label8(inside)
+    uf = _Union(n)
+    bridges: list[tuple[int, np.ndarray, np.ndarray]] = []  # (branch, start a, start b) per pair
+    cos_max = -np.cos(np.deg2rad(cfg.max_bend_deg))  # outward tangents nearly opposite
+    for g in range(1, n_regions + 1):
+        arms = _arms(branches, regions == g, max(6.0, 1.5 * width))
+        free = set(range(len(arms)))
+        pairs = sorted(
+            (float(arms[i][2] @ arms[j][2]), i, j)
+            for i in range(len(arms))
+            for j in range(i + 1, len(arms))
+        )
+        for cosang, i, j in pairs:
+            if cosang > cos_max:
+                break
+            (_, pa, ta), (_, pb, tb) = arms[i], arms[j]
+            # one cable goes through: each start lies near the other arm's line, extended
+            if max(_offset(pa, ta, pb), _offset(pb, tb, pa)) > radius:
+                continue
+            if i in free and j in free:
+                free -= {i, j}
+                uf.join(arms[i][0], arms[j][0])
+                bridges.append((arms[i][0], arms[i][1], arms[j][1]))
+    # a chain is a cable when long enough; a connected part is split only when it holds two
+    # or more cables (the pieces of one cable seen past an occluder are separate parts, and
+    # the pixels of parts left whole go to the nearest cable chain below)
+    parts, _ = _label8(crop)
+    length = np.bincount(branches.ravel(), minlength=n + 1).astype(float)
+    roots = np.array([uf.find(b) for b in range(n + 1)])
+    part_of = np.zeros(n + 1, np.int64)
+    lab_pix = branches > 0
+    part_of[branches[lab_pix]] = parts[lab_pix]
+    min_len = cfg.min_chain_widths * max(width, 2.0)
+    cables_in: dict[int, list[int]] = {}
+    for c in np.unique(roots[1:]):
+        members = np.flatnonzero(roots == c)
+        if length[members].sum() >= min_len:
+            part = int(np.bincount(part_of[members], weights=length[members]).argmax())
+            cables_in.setdefault(part, []).append(int(c))
+    cables = [c for cs in cables_in.values() if len(cs) >= 2 for c in cs]
+    if len(cables) < 2:
+        return [mask]
+    # every pixel to the nearest pixel of a cable chain (its branches and bridges)
+    seeds = np.zeros(skel.shape, np.int32)
+    for k, c in enumerate(cables, start=1):
+        seeds[(branches > 0) & (roots[branches] == c)] = k
+    for b, pa, pb in bridges:
+        root = int(roots[b])
+        if root in cables:
+            k = cables.index(root) + 1
+            p0, p1 = np.rint(pa).astype(int), np.rint(pb).astype(int)
+            line = np.zeros_like(seeds, np.uint8)
+            cv2.line(line, (int(p0[0]), int(p0[1])), (int(p1[0]), int(p1[1])), 1, 1)
+            seeds[(line > 0) & (seeds == 0)] = k
+    _, near = cv2.distanceTransformWithLabels(
+        (seeds == 0).astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    lut = np.zeros(int(near.max()) + 1, np.int32)  # each seed pixel has its own index
+    lut[near[seeds > 0]] = seeds[seeds > 0]
+    owner = lut[near]
+    split = [p for p, cs in cables_in.items() if len(cs) >= 2]
+    whole = (parts > 0) & ~np.isin(parts, split)
+    for p in np.unique(parts[whole]):  # a part left whole goes to one cable: its pixels' mode
+        sel = parts == p
+        owner[sel] = np.bincount(owner[sel]).argmax()
+    sub = mask[r0:r1, c0:c1]
+    owner = np.where(sub, owner, 0)
+    _absorb_small(owner, min_area)
+    out = []
+    for k in np.unique(owner[owner > 0]):
+        m = np.zeros_like(mask)
+        m[r0:r1, c0:c1] = owner == k
+        out.append(m)
+    return out if len(out) > 1 else [mask]
+
+
+def _absorb_small(owner: np.ndarray, min_area: int) -> None:
+    """Give each part (label > 0) under ``min_area`` px, smallest first, to the part it borders
+    most, in place."""
+    kernel = np.ones((3, 3), np.uint8)
+    while True:
+        ids, area = np.unique(owner[owner > 0], return_counts=True)
+        if len(ids) < 2 or area.min() >= min_area:
+            return
+        k = ids[area.argmin()]
+        piece = owner == k
+        ring = (cv2.dilate(piece.astype(np.uint8), kernel) > 0) & ~piece
+        nb = owner[ring]
+        nb = nb[nb > 0]
+        owner[piece] = np.bincount(nb).argmax() if len(nb) else ids[area.argmax()]
+
+
+def split_instances(
+    masks: list[np.ndarray], cfg: SplitCfg | None = None, min_area: int = 0
+) -> list[list[np.ndarray]]:
+    """:func:`split_at_junctions` of every mask (one list of parts per input mask)."""
+    return [split_at_junctions(m, cfg, min_area) for m in masks]

@@ -1,0 +1,119 @@
+"""Splitting instance masks that hold several crossing cables (hand-drawn masks)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from cablesort.errors import SpecError
+from cablesort.perception.instance import Instance
+from cablesort.perception.metrics import score_image
+from cablesort.perception.segmenter import PostFilterCfg, postfilter
+from cablesort.structure.split import split_at_junctions
+
+H, W = 240, 320
+
+
+def line_mask(p0, p1, width=9, shape=(H, W)) -> np.ndarray:
+    m = np.zeros(shape, np.uint8)
+    cv2.line(m, p0, p1, 1, width)
+    return m.astype(bool)
+
+
+def curve_mask(pts: np.ndarray, width=9, shape=(H, W)) -> np.ndarray:
+    m = np.zeros(shape, np.uint8)
+    cv2.polylines(m, [np.rint(pts).astype(np.int32)], False, 1, width)
+    return m.astype(bool)
+
+
+def check_partition(parts: list[np.ndarray], mask: np.ndarray) -> None:
+    total = np.sum([p.astype(int) for p in parts], axis=0)
+    assert total.max() == 1 and np.array_equal(total > 0, mask)  # disjoint, cover the mask
+
+
+@pytest.mark.parametrize("angle", [90, 50, 30])
+def test_x_of_two_cables_is_split_into_both(angle):
+    a = line_mask((20, 120), (300, 120))
+    t = np.deg2rad(angle)
+    d = 150 * np.array([np.cos(t), np.sin(t)])
+    b = line_mask(
+        tuple(np.rint((160, 120) - d).astype(int)), tuple(np.rint((160, 120) + d).astype(int))
+    )
+    parts = split_at_junctions(a | b)
+    assert len(parts) == 2
+    check_partition(parts, a | b)
+    ious = score_image(parts, [a & ~b, b & ~a]).matched_ious  # the crossing is shared
+    assert min(ious) > 0.85
+
+
+def test_t_and_two_crossings_give_each_cable():
+    bar = line_mask((20, 60), (300, 60))
+    stem = line_mask((160, 60), (160, 220))  # a cable ending under another
+    parts = split_at_junctions(bar | stem)
+    assert len(parts) == 2
+    assert min(score_image(parts, [bar, stem & ~bar]).matched_ious) > 0.85
+    c1 = line_mask((20, 40), (300, 200))
+    c2 = line_mask((20, 200), (300, 40))
+    c3 = line_mask((20, 120), (300, 120))  # three cables, three crossings near the middle
+    parts = split_at_junctions(c1 | c2 | c3)
+    assert len(parts) == 3
+    check_partition(parts, c1 | c2 | c3)
+
+
+def test_single_cables_stay_whole():
+    u = np.linspace(-1.6, 1.6, 600)  # a cable crossing itself: its loop joins the chains
+    loop = curve_mask(np.c_[160 + 90 * (u**2 - 1), 120 + 60 * u * (u**2 - 1)], 7)
+    s = np.linspace(0, 1, 400)
+    wavy = curve_mask(np.c_[20 + 280 * s, 120 + 60 * np.sin(6 * s)])
+    bumpy = line_mask((30, 120), (290, 120)).astype(np.uint8)
+    for c in (80, 150, 220):
+        cv2.circle(bumpy, (c, 125), 5, 1, -1)
+    bend = line_mask((40, 200), (160, 60)) | line_mask((160, 60), (280, 200))
+    short = line_mask((20, 120), (300, 120)) | line_mask((160, 120), (160, 150))  # a stub
+    apart = line_mask((20, 60), (140, 60)) | line_mask(
+        (180, 60), (300, 60)
+    )  # seen past an occluder
+    for m in (loop, wavy, bumpy.astype(bool), bend, short, apart, np.zeros((H, W), bool)):
+        (part,) = split_at_junctions(m)
+        assert part is m or np.array_equal(part, m)
+
+
+def test_occluded_pieces_go_with_their_nearest_cable():
+    a = line_mask((20, 120), (300, 120))
+    b = line_mask((160, 10), (160, 230))
+    far = line_mask((20, 200), (100, 200))  # a third, separate part of the same mask
+    parts = split_at_junctions(a | b | far)
+    assert len(parts) == 2
+    check_partition(parts, a | b | far)
+    assert any((p & far).sum() == far.sum() for p in parts)
+
+
+def test_postfilter_splits_when_asked_and_keeps_scores():
+    x = line_mask((20, 120), (300, 120)) | line_mask((160, 10), (160, 230))
+    inst = [Instance(x, 0.8, 3)]
+    assert len(postfilter(inst, PostFilterCfg())) == 1  # off by default
+    out = postfilter(inst, PostFilterCfg(split_junctions=True))
+    assert len(out) == 2 and all(i.score == 0.8 and i.label == 3 for i in out)
+
+
+def test_split_suffix_wraps_any_registered_model(monkeypatch):
+    from cablesort.perception import segmenter as sg
+
+    x = line_mask((20, 120), (300, 120)) | line_mask((160, 10), (160, 230))
+
+    class Merged:  # a plug-in model that gives two crossing cables one mask
+        name = "merged"
+
+        def predict(self, rgb):
+            return [Instance(x, 0.9)]
+
+    monkeypatch.setitem(sg._REGISTRY, "merged", lambda ck: Merged())
+    seg = sg.get_segmenter("merged+split")
+    assert isinstance(seg, sg.JunctionSplit) and seg.name == "merged+split"
+    rgb = np.zeros((H, W, 3), np.uint8)
+    assert len(sg.get_segmenter("merged").predict(rgb)) == 1
+    out = seg.predict(rgb)
+    assert len(out) == 2 and all(i.score == 0.9 for i in out)
+    with pytest.raises(SpecError, match="^--model: unknown model suffix '\\+nope'"):
+        sg.get_segmenter("merged+nope")
