@@ -179,8 +179,10 @@ def split_at_junctions(
             if cosang > cos_max:
                 break
             (_, pa, ta), (_, pb, tb) = arms[i], arms[j]
-            # one cable goes through: each start lies near the other arm's line, extended
-            if max(_offset(pa, ta, pb), _offset(pb, tb, pa)) > radius:
+            # one cable goes through: the starts lie near one line along the arms' mean
+            # direction (a bend keeps them on it; two side-by-side cables are off it)
+            mean = ta - tb
+            if _offset(pa, mean / np.linalg.norm(mean), pb) > radius:
                 continue
             if i in free and j in free:
                 free -= {i, j}
