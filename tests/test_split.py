@@ -117,3 +117,27 @@ def test_split_suffix_wraps_any_registered_model(monkeypatch):
     assert len(out) == 2 and all(i.score == 0.9 for i in out)
     with pytest.raises(SpecError, match="^--model: unknown model suffix '\\+nope'"):
         sg.get_segmenter("merged+nope")
+
+
+@pytest.mark.parametrize("width", [5, 9])
+def test_cable_bending_where_it_crosses_is_still_followed_through(width):
+    bent = np.zeros((H, W), np.uint8)
+    cv2.polylines(bent, [np.array([(20, 190), (160, 130), (300, 30)], np.int32)], False, 1, width)
+    bent = bent.astype(bool)  # bends by about 13 degrees at the crossing
+    other = line_mask((60, 20), (250, 230), width)
+    parts = split_at_junctions(bent | other)
+    assert len(parts) == 2
+    assert min(score_image(parts, [bent & ~other, other & ~bent]).matched_ious) > 0.8
+
+
+def test_a_real_merged_crossing_is_split():
+    """fastseg's mask of two thin cables crossing (training-range seed 2208, before the split):
+    one bends where it crosses, so neither arm's own line passes the other's start. Labels:
+    1 and 2 the true cables, 3 mask pixels of neither."""
+    from pathlib import Path
+
+    lab = cv2.imread(str(Path(__file__).parent / "data" / "merged_x_seed2208.png"), 0)
+    parts = split_at_junctions(lab > 0)
+    assert len(parts) == 2
+    ious = score_image(parts, [lab == 1, lab == 2]).matched_ious
+    assert min(ious) > 0.6, ious
