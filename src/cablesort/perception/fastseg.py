@@ -403,7 +403,7 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
     max_hw = cfg.max_half_width * w / cfg.width if cfg.max_half_width > 0 else np.inf
     for k in range(1, len(C) + 1):
         m = lab == k
-        if m.any() and _half_width(m) <= max_hw:
+        if m.any() and (max_hw == np.inf or _half_width(m) <= max_hw):
             insts.append(Instance(m, float(fg[m].mean())))
     if cfg.post.split_junctions:  # here, where the embeddings can veto a split
         insts = [i for inst in insts for i in _split(inst, fg, emb, cfg)]
