@@ -18,7 +18,7 @@ import numpy as np
 
 from cablesort.structure.centerline import skeleton_junctions
 
-__all__ = ["SplitCfg", "split_at_junctions", "split_instances"]
+__all__ = ["SplitCfg", "split_at_junctions"]
 
 
 @dataclass(frozen=True)
@@ -36,22 +36,6 @@ class SplitCfg:
     max_bend_deg: float = 50.0
     min_chain_widths: float = 6.0
     max_hole_area: int = 64
-
-
-class _Union:
-    """Union-find over branch labels 1..n."""
-
-    def __init__(self, n: int) -> None:
-        self.p = list(range(n + 1))
-
-    def find(self, a: int) -> int:
-        while self.p[a] != a:
-            self.p[a] = self.p[self.p[a]]
-            a = self.p[a]
-        return a
-
-    def join(self, a: int, b: int) -> None:
-        self.p[self.find(a)] = self.find(b)
 
 
 def _label8(img: np.ndarray) -> tuple[np.ndarray, int]:
@@ -163,10 +147,44 @@ def split_at_junctions(
     branches, n = _label8(skel & ~inside)
     if n < 2:
         return [mask]
-    regions, n_regions = _label8(inside)
-    uf = _Union(n)
-    bridges: list[tuple[int, np.ndarray, np.ndarray]] = []  # (branch, start a, start b) per pair
+    roots, bridges = _pair_arms(branches, inside, width, radius, cfg)
+    parts, _ = _label8(crop)
+    cables_in = _cables_per_part(branches, roots, parts, cfg.min_chain_widths * max(width, 2.0))
+    cables = [c for cs in cables_in.values() if len(cs) >= 2 for c in cs]
+    if len(cables) < 2:
+        return [mask]
+    owner = _nearest_cable(branches, roots, bridges, cables)
+    split = [p for p, cs in cables_in.items() if len(cs) >= 2]
+    whole = (parts > 0) & ~np.isin(parts, split)
+    for p in np.unique(parts[whole]):  # a part left whole goes to one cable: its pixels' mode
+        sel = parts == p
+        owner[sel] = np.bincount(owner[sel]).argmax()
+    owner = np.where(mask[r0:r1, c0:c1], owner, 0)
+    _absorb_small(owner, min_area)
+    out = []
+    for k in np.unique(owner[owner > 0]):
+        m = np.zeros_like(mask)
+        m[r0:r1, c0:c1] = owner == k
+        out.append(m)
+    return out if len(out) > 1 else [mask]
+
+
+def _pair_arms(
+    branches: np.ndarray, inside: np.ndarray, width: float, radius: float, cfg: SplitCfg
+) -> tuple[np.ndarray, list[tuple[int, np.ndarray, np.ndarray]]]:
+    """Join skeleton branches through each junction region where one cable goes on.
+
+    Returns:
+        roots: (n + 1,) chain id per branch label (index 0 unused).
+        bridges: (branch, start a, start b) of every pair, the starts (col, row) px.
+    """
+    from scipy.cluster.hierarchy import DisjointSet
+
+    n = int(branches.max())
+    chains = DisjointSet(range(n + 1))
+    bridges: list[tuple[int, np.ndarray, np.ndarray]] = []
     cos_max = -np.cos(np.deg2rad(cfg.max_bend_deg))  # outward tangents nearly opposite
+    regions, n_regions = _label8(inside)
     for g in range(1, n_regions + 1):
         arms = _arms(branches, regions == g, max(6.0, 1.5 * width))
         free = set(range(len(arms)))
@@ -178,7 +196,7 @@ def split_at_junctions(
         for cosang, i, j in pairs:
             if cosang > cos_max:
                 break
-            (_, pa, ta), (_, pb, tb) = arms[i], arms[j]
+            (bi, pa, ta), (bj, pb, tb) = arms[i], arms[j]
             # one cable goes through: the starts lie near one line along the arms' mean
             # direction (a bend keeps them on it; two side-by-side cables are off it)
             mean = ta - tb
@@ -186,59 +204,56 @@ def split_at_junctions(
                 continue
             if i in free and j in free:
                 free -= {i, j}
-                uf.join(arms[i][0], arms[j][0])
-                bridges.append((arms[i][0], arms[i][1], arms[j][1]))
-    # a chain is a cable when long enough; a connected part is split only when it holds two
-    # or more cables (the pieces of one cable seen past an occluder are separate parts, and
-    # the pixels of parts left whole go to the nearest cable chain below)
-    parts, _ = _label8(crop)
-    length = np.bincount(branches.ravel(), minlength=n + 1).astype(float)
-    roots = np.array([uf.find(b) for b in range(n + 1)])
-    part_of = np.zeros(n + 1, np.int64)
-    lab_pix = branches > 0
-    part_of[branches[lab_pix]] = parts[lab_pix]
-    min_len = cfg.min_chain_widths * max(width, 2.0)
-    cables_in: dict[int, list[int]] = {}
+                chains.merge(bi, bj)
+                bridges.append((bi, pa, pb))
+    return np.array([chains[b] for b in range(n + 1)]), bridges
+
+
+def _cables_per_part(
+    branches: np.ndarray, roots: np.ndarray, parts: np.ndarray, min_len: float
+) -> dict[int, list[int]]:
+    """The chains at least ``min_len`` px of skeleton long (cables), per connected mask part.
+
+    A part is split only when it holds two or more: the pieces of one cable seen past an
+    occluder are separate parts, one cable each.
+    """
+    length = np.bincount(branches.ravel(), minlength=len(roots)).astype(float)
+    part_of = np.zeros(len(roots), np.int64)
+    on = branches > 0
+    part_of[branches[on]] = parts[on]
+    out: dict[int, list[int]] = {}
     for c in np.unique(roots[1:]):
         members = np.flatnonzero(roots == c)
         if length[members].sum() >= min_len:
             part = int(np.bincount(part_of[members], weights=length[members]).argmax())
-            cables_in.setdefault(part, []).append(int(c))
-    cables = [c for cs in cables_in.values() if len(cs) >= 2 for c in cs]
-    if len(cables) < 2:
-        return [mask]
-    # every pixel to the nearest pixel of a cable chain (its branches and bridges)
-    seeds = np.zeros(skel.shape, np.int32)
+            out.setdefault(part, []).append(int(c))
+    return out
+
+
+def _nearest_cable(
+    branches: np.ndarray,
+    roots: np.ndarray,
+    bridges: list[tuple[int, np.ndarray, np.ndarray]],
+    cables: list[int],
+) -> np.ndarray:
+    """(h, w) int: 1 + the index in ``cables`` of the chain (its branches and the straight
+    bridges across its junctions) nearest to each pixel."""
+    seeds = np.zeros(branches.shape, np.int32)
     for k, c in enumerate(cables, start=1):
         seeds[(branches > 0) & (roots[branches] == c)] = k
     for b, pa, pb in bridges:
         root = int(roots[b])
         if root in cables:
-            k = cables.index(root) + 1
-            p0, p1 = np.rint(pa).astype(int), np.rint(pb).astype(int)
             line = np.zeros_like(seeds, np.uint8)
+            p0, p1 = np.rint(pa).astype(int), np.rint(pb).astype(int)
             cv2.line(line, (int(p0[0]), int(p0[1])), (int(p1[0]), int(p1[1])), 1, 1)
-            seeds[(line > 0) & (seeds == 0)] = k
+            seeds[(line > 0) & (seeds == 0)] = cables.index(root) + 1
     _, near = cv2.distanceTransformWithLabels(
         (seeds == 0).astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
     )
     lut = np.zeros(int(near.max()) + 1, np.int32)  # each seed pixel has its own index
     lut[near[seeds > 0]] = seeds[seeds > 0]
-    owner = lut[near]
-    split = [p for p, cs in cables_in.items() if len(cs) >= 2]
-    whole = (parts > 0) & ~np.isin(parts, split)
-    for p in np.unique(parts[whole]):  # a part left whole goes to one cable: its pixels' mode
-        sel = parts == p
-        owner[sel] = np.bincount(owner[sel]).argmax()
-    sub = mask[r0:r1, c0:c1]
-    owner = np.where(sub, owner, 0)
-    _absorb_small(owner, min_area)
-    out = []
-    for k in np.unique(owner[owner > 0]):
-        m = np.zeros_like(mask)
-        m[r0:r1, c0:c1] = owner == k
-        out.append(m)
-    return out if len(out) > 1 else [mask]
+    return lut[near]
 
 
 def _absorb_small(owner: np.ndarray, min_area: int) -> None:
@@ -255,10 +270,3 @@ def _absorb_small(owner: np.ndarray, min_area: int) -> None:
         nb = owner[ring]
         nb = nb[nb > 0]
         owner[piece] = np.bincount(nb).argmax() if len(nb) else ids[area.argmax()]
-
-
-def split_instances(
-    masks: list[np.ndarray], cfg: SplitCfg | None = None, min_area: int = 0
-) -> list[list[np.ndarray]]:
-    """:func:`split_at_junctions` of every mask (one list of parts per input mask)."""
-    return [split_at_junctions(m, cfg, min_area) for m in masks]
