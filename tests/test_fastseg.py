@@ -98,6 +98,13 @@ def test_shipped_checkpoint_loads_and_finds_cables(samples):
     fg = np.logical_or.reduce([p.mask for p in pred])
     true_fg = s.seg >= 0
     assert (fg & true_fg).sum() / (fg | true_fg).sum() > 0.6  # 0.77 for this test scene
+    # a photo of another size: the pixel-count thresholds scale with it (fragments that are
+    # small at 640 px stay small at 1920 px)
+    import cv2
+
+    s = samples[3]  # at 3x, the unscaled 0.4.3 thresholds gave this scene 6 instances for 5
+    big = seg.predict(cv2.resize(s.rgb, None, fx=3, fy=3, interpolation=cv2.INTER_LINEAR))
+    assert len(big) == len(seg.predict(s.rgb))
 
 
 def test_context_level_starts_as_the_network_it_extends(tmp_path):

@@ -64,7 +64,8 @@ class FastSegCfg:
         fg_threshold: Foreground probability threshold.
         min_pixels: Smallest group (at embedding resolution) kept as an instance.
         merge_dist: Group centres closer than this (embedding units) are one instance.
-        min_piece: Connected pieces smaller than this (px, full resolution) join a neighbour.
+        min_piece: Connected pieces smaller than this (px of an image ``width`` wide; scaled
+            by area for other sizes, as is ``post.min_area``) join a neighbour.
         core_threshold: Foreground probability above which a pixel's embedding is trusted
             (0: all foreground pixels are assigned by embedding).
         group_radius: Embedding radius of one greedy group (0: from the loss margins, 1.5).
@@ -398,27 +399,33 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
         lut = np.zeros(int(near.max()) + 1, np.int32)  # each core pixel has its own index
         lut[near[core]] = lab[core]
         lab[rest] = lut[near[rest]]
-    lab = _absorb_small_pieces(lab, cfg.min_piece)
+    # pixel-count thresholds hold at `width`; an image of another size scales them by area
+    area = (w / cfg.width) ** 2
+    lab = _absorb_small_pieces(lab, int(round(cfg.min_piece * area)))
+    post = replace(cfg.post, min_area=int(round(cfg.post.min_area * area)))
     insts = []
     max_hw = cfg.max_half_width * w / cfg.width if cfg.max_half_width > 0 else np.inf
     for k in range(1, len(C) + 1):
         m = lab == k
         if m.any() and (max_hw == np.inf or _half_width(m) <= max_hw):
             insts.append(Instance(m, float(fg[m].mean())))
-    if cfg.post.split_junctions:  # here, where the embeddings can veto a split
-        insts = [i for inst in insts for i in _split(inst, fg, emb, cfg)]
-        return postfilter(insts, replace(cfg.post, split_junctions=False))
-    return postfilter(insts, cfg.post)
+    if post.split_junctions:  # here, where the embeddings can veto a split
+        insts = [i for inst in insts for i in _split(inst, fg, emb, cfg, post.min_area)]
+        return postfilter(insts, replace(post, split_junctions=False))
+    return postfilter(insts, post)
 
 
-def _split(inst: Instance, fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> list[Instance]:
-    """An instance split at its skeleton junctions; parts whose mean embeddings (D,) lie within
-    ``cfg.split_rejoin`` of each other (single linkage) are one cable again."""
+def _split(
+    inst: Instance, fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg, min_area: int
+) -> list[Instance]:
+    """An instance split at its skeleton junctions (parts under ``min_area`` px stay with a
+    neighbour); parts whose mean embeddings (D,) lie within ``cfg.split_rejoin`` of each other
+    (single linkage) are one cable again."""
     from scipy.cluster.hierarchy import fcluster, linkage
 
     from cablesort.structure.split import split_at_junctions
 
-    parts = split_at_junctions(inst.mask, min_area=cfg.post.min_area)
+    parts = split_at_junctions(inst.mask, min_area=min_area)
     if len(parts) > 1 and cfg.split_rejoin > 0:
         mus = np.stack([_sample_bilinear(emb, *np.nonzero(p), p.shape).mean(0) for p in parts])
         lab = fcluster(linkage(mus, "single"), cfg.split_rejoin, criterion="distance")
