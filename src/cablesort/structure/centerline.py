@@ -23,6 +23,8 @@ __all__ = [
     "mask_pieces",
     "trace_skeleton",
     "skeleton_junctions",
+    "skeleton_width",
+    "junction_radius",
     "resample",
 ]
 
@@ -231,6 +233,24 @@ def skeleton_junctions(skel: np.ndarray, radius: float) -> np.ndarray:
     return np.array(out, float).reshape(-1, 2)
 
 
+def skeleton_width(part: np.ndarray) -> tuple[np.ndarray, float]:
+    """Skeleton (H, W) bool of a mask part and the part's width, px: twice the median distance
+    from the skeleton to the background, less one (1.0 for an empty skeleton)."""
+    from skimage.morphology import skeletonize
+
+    # a zero border: a part filling its crop (at the image edge) still has background
+    padded = np.pad(part.astype(np.uint8), 1)
+    dist = cv2.distanceTransform(padded, cv2.DIST_L2, 5)[1:-1, 1:-1]
+    skel = skeletonize(part)
+    sk = np.argwhere(skel)
+    return skel, float(2 * np.median(dist[sk[:, 0], sk[:, 1]]) - 1) if len(sk) else 1.0
+
+
+def junction_radius(width: float) -> float:
+    """Arm length a skeleton branch needs to make a junction, px, for a mask ``width`` px wide."""
+    return max(8.0, 1.5 * width)
+
+
 def _extend_to_boundary(uv: np.ndarray, mask: np.ndarray, max_px: float) -> np.ndarray:
     """Extend both ends of a (col, row) polyline along its end tangents while inside ``mask``."""
     h, w = mask.shape
@@ -264,7 +284,7 @@ def mask_pieces(mask: np.ndarray, cfg: CenterlineCfg | None = None) -> list[Piec
     Returns:
         One :class:`Piece` per connected part that is large enough, longest first.
     """
-    from skimage.morphology import remove_small_holes, skeletonize
+    from skimage.morphology import remove_small_holes
 
     cfg = cfg or CenterlineCfg()
     mask = np.asarray(mask, bool)
@@ -289,12 +309,7 @@ def mask_pieces(mask: np.ndarray, cfg: CenterlineCfg | None = None) -> list[Piec
             continue
         # pinholes (rendering specks, segmenter noise) would make skeleton loops
         part = remove_small_holes(part, max_size=cfg.max_hole_area)
-        # a zero border: a part filling its crop (at the image edge) still has background
-        padded = np.pad(part.astype(np.uint8), 1)
-        dist = cv2.distanceTransform(padded, cv2.DIST_L2, 5)[1:-1, 1:-1]
-        skel = skeletonize(part)
-        sk_pix = np.argwhere(skel)
-        width = float(2 * np.median(dist[sk_pix[:, 0], sk_pix[:, 1]]) - 1) if len(sk_pix) else 1.0
+        skel, width = skeleton_width(part)
         path = trace_skeleton(
             skel, lookahead=max(4, int(np.ceil(width)) + 2), spur_px=max(6, int(width))
         )
@@ -310,7 +325,7 @@ def mask_pieces(mask: np.ndarray, cfg: CenterlineCfg | None = None) -> list[Piec
             ]
         uv = _extend_to_boundary(uv, part, max_px=width + 2)
         uv = resample(uv, cfg.spacing_px) + np.array([c0, r0], float)
-        junctions = skeleton_junctions(skel, max(8.0, 1.5 * width)) + np.array([c0, r0], float)
+        junctions = skeleton_junctions(skel, junction_radius(width)) + np.array([c0, r0], float)
         piece = Piece(uv, width, junctions)
         if piece.length_px >= cfg.min_piece_px:
             pieces.append(piece)

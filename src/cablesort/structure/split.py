@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from cablesort.structure.centerline import skeleton_junctions
+from cablesort.structure.centerline import junction_radius, skeleton_junctions, skeleton_width
 
 __all__ = ["SplitCfg", "split_at_junctions"]
 
@@ -120,7 +120,6 @@ def split_at_junctions(
         (H, W) bool masks partitioning ``mask``: ``[mask]`` itself unless its skeleton has
         junctions whose arms pair up into two or more cable-long chains.
     """
-    from skimage.morphology import skeletonize
 
     cfg = cfg or SplitCfg()
     mask = np.asarray(mask, bool)
@@ -130,13 +129,10 @@ def split_at_junctions(
     r0, c0 = max(rows[0] - 2, 0), max(cols[0] - 2, 0)
     r1, c1 = min(rows[-1] + 3, mask.shape[0]), min(cols[-1] + 3, mask.shape[1])
     crop = _fill_small_holes(mask[r0:r1, c0:c1], cfg.max_hole_area)
-    skel = skeletonize(crop)
-    dist = cv2.distanceTransform(np.pad(crop.astype(np.uint8), 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
-    sk = np.argwhere(skel)
-    if len(sk) < 4:
+    skel, width = skeleton_width(crop)
+    if skel.sum() < 4:
         return [mask]
-    width = float(2 * np.median(dist[sk[:, 0], sk[:, 1]]) - 1)
-    radius = max(8.0, 1.5 * width)
+    radius = junction_radius(width)
     junctions = skeleton_junctions(skel, radius)  # (K, 2) col, row
     if not len(junctions):
         return [mask]
