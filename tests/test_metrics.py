@@ -8,7 +8,7 @@ import pytest
 from cablesort.errors import SpecError
 from cablesort.perception import Instance
 from cablesort.perception.metrics import aggregate, ideal_grouping, score_image
-from cablesort.perception.segmenter import PostFilterCfg, get_segmenter, postfilter
+from cablesort.perception.segmenter import PostFilterCfg, get_segmenter, min_area_px, postfilter
 
 
 def bar(r0, r1, c0, c1, shape=(40, 60)):
@@ -82,8 +82,19 @@ def test_postfilter_confidence_area_and_duplicates():
         Instance(B, 0.3),
         Instance(bar(0, 2, 0, 3), 0.99),
     ]
-    out = postfilter(insts, PostFilterCfg(min_score=0.5, min_area=20, dup_iou=0.7))
+    out = postfilter(insts, PostFilterCfg(min_score=0.5, min_area=20, dup_iou=0.7, ref_width=0))
     assert [o.score for o in out] == [0.9]
+
+
+def test_postfilter_min_area_scales_with_the_image_width():
+    # 60 px at 640 wide: a 300-px fragment stays in a 640-px image, not in a 1920-px photo
+    cfg = PostFilterCfg(min_score=0.0, min_area=60)
+    for width, kept in ((640, True), (1920, False)):
+        m = np.zeros((width * 3 // 4, width), bool)
+        m[100:110, 100:130] = True  # 300 px
+        assert bool(postfilter([Instance(m, 0.9)], cfg)) is kept
+    assert min_area_px(cfg, 1920) == 540 and min_area_px(cfg, 320) == 15
+    assert min_area_px(PostFilterCfg(min_area=60, ref_width=0), 1920) == 60
 
 
 def test_unknown_model_lists_valid_ones():

@@ -97,3 +97,9 @@ def test_yolo_polygons_cover_the_masks_and_a_tiny_run_trains(tiny_ds, tmp_path):
     assert all(p.mask.shape == (120, 160) for p in pred)
     meta = json.loads((tmp_path / "yrun" / "cablesort_meta.json").read_text())
     assert meta["seed_range"] == [3, 11]
+    # --init: a new run starts from those weights (not from random ones)
+    with pytest.raises(SpecError, match="--init"):
+        train_yolo(tiny_ds, tmp_path / "ybad", epochs=1, init=tmp_path / "missing.pt")
+    best2 = train_yolo(tiny_ds, tmp_path / "yrun2", epochs=1, batch=2, workers=0, init=best)
+    meta2 = json.loads((tmp_path / "yrun2" / "cablesort_meta.json").read_text())
+    assert meta2["init"] == str(best) and best2.is_file()

@@ -109,7 +109,9 @@ def _cmd_train(a: argparse.Namespace) -> None:
 
         if len(a.data) != 1:
             raise CableSortError("--data: yolov8-seg trains on one dataset folder")
-        best = train_yolo(a.data[0], a.out, epochs=a.epochs, batch=a.batch, device=a.device)
+        best = train_yolo(
+            a.data[0], a.out, epochs=a.epochs, batch=a.batch, device=a.device, init=a.init
+        )
         print(f"trained yolov8-seg -> {best}")
         return
     import torch
@@ -357,7 +359,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--init",
         default=None,
         help="start a new run from this checkpoint's weights and architecture (fastseg, "
-        "mask2former); --deep-channels/--refine change it, the layers added start fresh",
+        "mask2former, yolov8-seg); --deep-channels/--refine change it, the layers added start "
+        "fresh",
     )
     tr.add_argument(
         "--deep-channels",

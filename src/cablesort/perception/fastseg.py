@@ -26,6 +26,7 @@ from cablesort.perception.instance import Instance
 from cablesort.perception.segmenter import (
     PostFilterCfg,
     checkpoint_or_default,
+    min_area_px,
     postfilter,
     register,
 )
@@ -399,10 +400,10 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
         lut = np.zeros(int(near.max()) + 1, np.int32)  # each core pixel has its own index
         lut[near[core]] = lab[core]
         lab[rest] = lut[near[rest]]
-    # pixel-count thresholds hold at `width`; an image of another size scales them by area
-    area = (w / cfg.width) ** 2
-    lab = _absorb_small_pieces(lab, int(round(cfg.min_piece * area)))
-    post = replace(cfg.post, min_area=int(round(cfg.post.min_area * area)))
+    # pixel-count thresholds hold at `width` (the post-filter's at its `ref_width`); an image of
+    # another size scales them by area
+    lab = _absorb_small_pieces(lab, int(round(cfg.min_piece * (w / cfg.width) ** 2)))
+    post = cfg.post
     insts = []
     max_hw = cfg.max_half_width * w / cfg.width if cfg.max_half_width > 0 else np.inf
     for k in range(1, len(C) + 1):
@@ -410,7 +411,8 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
         if m.any() and (max_hw == np.inf or _half_width(m) <= max_hw):
             insts.append(Instance(m, float(fg[m].mean())))
     if post.split_junctions:  # here, where the embeddings can veto a split
-        insts = [i for inst in insts for i in _split(inst, fg, emb, cfg, post.min_area)]
+        min_area = min_area_px(post, w)
+        insts = [i for inst in insts for i in _split(inst, fg, emb, cfg, min_area)]
         return postfilter(insts, replace(post, split_junctions=False))
     return postfilter(insts, post)
 

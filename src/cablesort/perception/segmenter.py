@@ -16,6 +16,7 @@ __all__ = [
     "Segmenter",
     "PostFilterCfg",
     "postfilter",
+    "min_area_px",
     "split_instances",
     "JunctionSplit",
     "register",
@@ -42,26 +43,40 @@ class PostFilterCfg:
 
     Attributes:
         min_score: Drop instances below this confidence.
-        min_area: Drop masks smaller than this many pixels.
+        min_area: Drop masks smaller than this many pixels of an image ``ref_width`` wide.
         dup_iou: Of two masks overlapping more than this IoU, keep the higher-scoring one.
         split_junctions: First split every mask that holds several cables crossing (two or
             more straight-through chains at its skeleton's junctions,
             :func:`cablesort.structure.split.split_at_junctions`); the parts keep the score.
+        ref_width: Image width, px, at which ``min_area`` holds; masks of another width scale
+            it by area, (W / ref_width)², so a 4000-px photo drops the same fragments as the
+            640-px images the models were tuned on (0: ``min_area`` is absolute).
     """
 
     min_score: float = 0.5
     min_area: int = 60
     dup_iou: float = 0.7
     split_junctions: bool = False
+    ref_width: int = 640
+
+
+def min_area_px(cfg: PostFilterCfg, width: int) -> int:
+    """``cfg.min_area`` for masks ``width`` px wide, px (scaled by area from ``ref_width``)."""
+    if cfg.ref_width <= 0:
+        return cfg.min_area
+    return int(round(cfg.min_area * (width / cfg.ref_width) ** 2))
 
 
 def postfilter(instances: list[Instance], cfg: PostFilterCfg | None = None) -> list[Instance]:
     """Junction splitting (if on), confidence, area and duplicate-IoU filtering, highest score
     first."""
     cfg = cfg or PostFilterCfg()
+    if not instances:
+        return []
+    min_area = min_area_px(cfg, instances[0].mask.shape[1])
     if cfg.split_junctions:
-        instances = split_instances(instances, cfg.min_area)
-    keep = [i for i in instances if i.score >= cfg.min_score and int(i.mask.sum()) >= cfg.min_area]
+        instances = split_instances(instances, min_area)
+    keep = [i for i in instances if i.score >= cfg.min_score and int(i.mask.sum()) >= min_area]
     keep.sort(key=lambda i: -i.score)
     out: list[Instance] = []
     kept_px: list[np.ndarray] = []  # flat pixel indices: sparse IoU, no full-image products

@@ -147,25 +147,38 @@ def train_yolo(
     device: str = "cpu",
     workers: int = 2,
     model_yaml: str = "yolov8n-seg.yaml",
+    init: str | Path | None = None,
 ) -> Path:
-    """Train (or resume) YOLOv8-seg from scratch; returns ``RUN/best.pt``.
+    """Train (or resume) YOLOv8-seg from scratch or from ``init``'s weights; returns
+    ``RUN/weights/best.pt``.
 
-    ultralytics' trainer does the augmentation (HSV jitter, flips, mosaic), the validation on
-    the hold-out each epoch and the checkpoints; ``RUN/weights/last.pt`` resumes.
+    ultralytics' trainer does the augmentation (HSV jitter, flips, mosaic, scale), the
+    validation on the hold-out each epoch and the checkpoints; ``RUN/weights/last.pt`` resumes.
+    Two of its defaults are changed for cables: random scaling is ±25 % instead of ±50 %
+    (cables are 5–11 px wide at 640 px and the camera distance varies by ±15 %; half scale
+    would make them thinner than any test image), and mosaic is switched off for the second
+    half of the epochs (ultralytics' ``close_mosaic=10`` never fires in runs under 10 epochs).
+
+    Args:
+        init: A ``best.pt``/``last.pt`` of an earlier run to start from (a new schedule, not a
+            resume), e.g. the shipped ``models/yolov8-seg.pt``.
     """
     _need_ultralytics()
     from ultralytics import YOLO
 
     from cablesort.perception.train import load_coco_dir
 
+    if init is not None and not Path(init).is_file():
+        raise SpecError("--init", f"no such file: {init}")
     run = Path(run).resolve()
     run.mkdir(parents=True, exist_ok=True)
     yaml = export_yolo_dataset(data, run / "dataset")
     last = run / "weights" / "last.pt"
     seeds = sorted(i for *_, i in load_coco_dir(data))
-    (run / "cablesort_meta.json").write_text(
-        json.dumps({"data": str(data), "seed_range": [seeds[0], seeds[-1]], "model": model_yaml})
-    )
+    meta = {"data": str(data), "seed_range": [seeds[0], seeds[-1]], "model": model_yaml}
+    if init is not None:
+        meta["init"] = str(init)
+    (run / "cablesort_meta.json").write_text(json.dumps(meta))
     common = dict(plots=False, amp=False, device=device, workers=workers, verbose=False)
     if last.is_file():
         YOLO(str(last)).train(resume=True, **common)
@@ -175,7 +188,9 @@ def train_yolo(
             epochs=epochs,
             batch=batch,
             imgsz=imgsz,
-            pretrained=False,
+            pretrained=str(Path(init).resolve()) if init is not None else False,
+            scale=0.25,
+            close_mosaic=max(1, epochs // 2),
             project=str(run.parent),
             name=run.name,
             exist_ok=True,
