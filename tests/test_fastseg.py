@@ -10,7 +10,10 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from cablesort.errors import SpecError  # noqa: E402
+from cablesort.io import read_rgb  # noqa: E402
 from cablesort.perception.fastseg import FastSeg, FastSegCfg  # noqa: E402
+from cablesort.perception.instance import instances_from_coco  # noqa: E402
 from cablesort.perception.train import TrainCfg, train_fastseg  # noqa: E402
 
 
@@ -397,3 +400,50 @@ def test_split_crossings_unless_the_embeddings_say_one_cable():
         assert len(instances_from_outputs(fg, emb, c)) == n, (gap, rejoin)
     off = replace(cfg, post=PostFilterCfg(min_area=60))
     assert len(instances_from_outputs(fg, np.zeros((6, h // 2, w // 2), np.float32), off)) == 1
+
+
+def test_robustness_changes_keep_image_and_masks_aligned():
+    from cablesort.bench.robustness import PERTURBATIONS
+
+    rgb = np.zeros((480, 640, 3), np.uint8)
+    m = np.zeros((480, 640), bool)
+    m[200:260, 250:420] = True
+    rgb[m] = (255, 40, 40)
+    for name in ("photo2x", "zoom1.5"):
+        img, (mm,) = PERTURBATIONS[name](rgb, [m])
+        red = img[..., 0] > 128
+        assert img.shape[:2] == mm.shape
+        assert (red & mm).sum() / (red | mm).sum() > 0.97, name
+    img, (mm,) = PERTURBATIONS["zoom1.5"](rgb, [m])
+    assert mm.sum() > 2.0 * m.sum()  # enlarged 1.5x each way
+    for name, f in PERTURBATIONS.items():  # photometric ones keep shape, dtype and masks
+        img, ms = f(rgb, [m])
+        assert img.dtype == np.uint8 and img.shape[2] == 3 and len(ms) == 1, name
+    assert not np.array_equal(PERTURBATIONS["jpeg20"](rgb, [m])[0], rgb)
+    grey = PERTURBATIONS["grey"](rgb, [m])[0]
+    assert np.array_equal(grey[..., 0], grey[..., 2])
+
+
+def test_bench_robustness_scores_like_table2_and_keeps_rows(tiny_data):
+    from cablesort.bench.robustness import bench_robustness
+    from cablesort.perception.metrics import aggregate, score_image
+    from cablesort.perception.segmenter import get_segmenter
+    from cablesort.perception.train import load_coco_dir
+
+    ds, out = tiny_data / "ds", tiny_data / "rb"
+    s = bench_robustness(ds, out, "fastseg", limit=2, which=["clean", "jpeg20", "zoom1.5"])
+    assert set(s) >= {"clean", "jpeg20", "zoom1.5", "model", "hardware"}
+    seg = get_segmenter("fastseg")
+    direct = aggregate(
+        [
+            score_image(
+                [p.mask for p in seg.predict(read_rgb(p))], [g.mask for g in instances_from_coco(a)]
+            )
+            for p, a, _ in load_coco_dir(ds)[:2]
+        ]
+    )
+    assert s["clean"]["inst_miou"] == round(direct.inst_miou, 4)
+    assert s["clean"]["n_images"] == 2
+    assert json.loads((out / "robustness.fastseg.json").read_text())["jpeg20"] == s["jpeg20"]
+    with pytest.raises(SpecError, match="^--perturb: unknown"):
+        bench_robustness(ds, out, "fastseg", which=["fog"])

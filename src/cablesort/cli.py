@@ -236,6 +236,18 @@ def _cmd_bench(a: argparse.Namespace) -> None:
         print(format_table2(bench_table2(a.data, a.out, models, limit=a.limit)))
         print(f"-> {a.out}/table2.summary.json")
         return
+    if a.which == "robustness":
+        from cablesort.bench.robustness import bench_robustness, format_robustness
+
+        if a.data is None:
+            raise CableSortError("--data: bench robustness needs a dataset folder (val split)")
+        model = "fastseg" if a.model == "gt" else a.model
+        summary = bench_robustness(
+            a.data, a.out, model, checkpoint=a.checkpoint, limit=a.limit, which=a.perturb
+        )
+        print(format_robustness(summary))
+        print(f"-> {a.out}/robustness.{model}.json")
+        return
     if a.which == "table1":
         from cablesort.bench.table1 import bench_table1, format_table1
 
@@ -419,21 +431,37 @@ def build_parser() -> argparse.ArgumentParser:
     rb.set_defaults(func=_cmd_robot)
 
     b = sub.add_parser("bench", help="benchmarks (seeds >= 10000; structure: the val split)")
-    b.add_argument("which", choices=["sim-speed", "dataset-speed", "structure", "table1", "table2"])
     b.add_argument(
-        "--checkpoint", default=None, help="table1/table2/structure: checkpoint of --model"
+        "which",
+        choices=["sim-speed", "dataset-speed", "structure", "table1", "table2", "robustness"],
+    )
+    b.add_argument(
+        "--checkpoint",
+        default=None,
+        help="table1/table2/structure/robustness: checkpoint of --model",
     )
     b.add_argument("--trials", type=int, default=50, help="table1: trials (scenes) per pad")
     b.add_argument("--seed-start", type=int, default=10000, help="table1: first scene seed")
-    b.add_argument("--data", default=None, help="structure: dataset folder (val split)")
+    b.add_argument(
+        "--data", default=None, help="structure/table2/robustness: dataset folder (val split)"
+    )
     b.add_argument("--out", default="out/bench", help="structure: output folder")
     b.add_argument(
         "--model",
         default="gt",
         help="structure/table1: masks source ('gt' = true masks, or a segmenter on the "
-        "rendered image); table2: one model (default: all)",
+        "rendered image); table2: one model (default: all); robustness: the model (default "
+        "fastseg)",
     )
-    b.add_argument("--limit", type=int, default=None, help="structure: at most N images")
+    b.add_argument(
+        "--perturb",
+        nargs="+",
+        default=None,
+        help="robustness: image changes to run (default: all; see cablesort.bench.robustness)",
+    )
+    b.add_argument(
+        "--limit", type=int, default=None, help="structure/table2/robustness: at most N images"
+    )
     b.add_argument("--scenes", type=int, default=3, help="sim-speed: scenes per cable count")
     b.add_argument("--steps", type=int, default=500, help="sim-speed: steps per scene")
     b.add_argument("--robot", action="store_true", help="sim-speed: with both arms")

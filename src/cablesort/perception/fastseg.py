@@ -176,13 +176,13 @@ class FastSegNet(nn.Module):
             x = self._context(x)
         for i in reversed(range(len(self.up))):
             x = F.interpolate(x, size=skips[i].shape[-2:], mode="bilinear", align_corners=False)
-            x = self.up[i](torch.cat([x, skips[i]], dim=1))
+            x = _cat_conv(self.up[i], x, skips[i])
         for blk in self.refine:
             x = x + blk(x)
         up = F.interpolate(
             self.squeeze(x), size=img.shape[-2:], mode="bilinear", align_corners=False
         )
-        fg = self.fg(torch.cat([up, self.full(img)], dim=1))[:, 0]
+        fg = _cat_conv(self.fg, up, self.full(img))[:, 0]
         return fg, self.emb(x)
 
     def _context(self, x: torch.Tensor) -> torch.Tensor:
@@ -195,6 +195,23 @@ class FastSegNet(nn.Module):
             up = F.interpolate(y, size=feats[i].shape[-2:], mode="bilinear", align_corners=False)
             y = feats[i] + self.deep_up[i](torch.cat([up, feats[i]], dim=1))
         return y
+
+
+def _cat_conv(seq: nn.Sequential, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """``seq(torch.cat([a, b], dim=1))`` for a ``seq`` that starts with a bias-free 3×3
+    convolution, computed as the sum of that convolution's halves over ``a`` and ``b``: the same
+    function and weights, without the concatenated copy (-10 % of the network's CPU time at
+    640×480)."""
+    conv = seq[0]
+    na = a.shape[1]
+    w = conv.weight
+    cl = torch.channels_last if a.is_contiguous(memory_format=torch.channels_last) else None
+    wa, wb = w[:, :na], w[:, na:]
+    if cl is not None:  # a sliced channels-last weight would take a slow convolution path
+        wa, wb = wa.contiguous(memory_format=cl), wb.contiguous(memory_format=cl)
+    y = F.conv2d(a, wa, padding=conv.padding)
+    y = y + F.conv2d(b, wb, padding=conv.padding)
+    return seq[1:](y)
 
 
 def discriminative_loss(
