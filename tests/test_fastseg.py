@@ -447,3 +447,31 @@ def test_bench_robustness_scores_like_table2_and_keeps_rows(tiny_data):
     assert json.loads((out / "robustness.fastseg.json").read_text())["jpeg20"] == s["jpeg20"]
     with pytest.raises(SpecError, match="^--perturb: unknown"):
         bench_robustness(ds, out, "fastseg", which=["fog"])
+
+
+def test_photo_augmentation_changes_pixels_not_labels(tiny_data):
+    from cablesort.perception.train import _augment
+
+    rgb = np.random.default_rng(1).integers(0, 256, (96, 128, 3)).astype(np.uint8)
+    lab = np.zeros((96, 128), np.int32)
+    lab[40:50, 10:120] = 1
+    grey = []
+    for seed in range(40):
+        a, la = _augment(rgb, lab, np.random.default_rng(seed), photo=False)
+        b, lb = _augment(rgb, lab, np.random.default_rng(seed), photo=True)
+        assert b.dtype == np.uint8 and b.shape == rgb.shape
+        assert np.array_equal(la, lb) and np.array_equal(
+            la, _augment(rgb, lab, np.random.default_rng(seed))[1]
+        )
+        # colour differences: ~85 levels in this image, only the read noise (σ ≤ 6) when grey
+        spread = [np.abs(np.diff(im.astype(float), axis=2)).mean() for im in (a, b)]
+        assert spread[0] > 25  # the renderer's range: always colour
+        grey.append(spread[1] < 10)
+    assert 0 < sum(grey) < 20  # a monochrome camera now and then (p 0.1)
+    # the flag reaches the checkpoint's record
+    run = tiny_data / "photo"
+    cfg = TrainCfg(steps=2, batch=2, val_frac=0.34, val_every=2, ckpt_every=2, photo_aug=True)
+    train_fastseg(
+        tiny_data / "ds", run, cfg, FastSegCfg(width=96, channels=(8, 16)), progress=False
+    )
+    assert FastSeg.from_checkpoint(run / "best.pt").meta["photo_aug"] is True

@@ -140,6 +140,8 @@ def _cmd_train(a: argparse.Namespace) -> None:
         )
     if a.fg_loss != "dice" and a.model != "fastseg":
         raise CableSortError("--fg-loss: fastseg only")
+    if a.photo_aug and a.model != "fastseg":
+        raise CableSortError("--photo-aug: fastseg only")
     adapter = make_adapter(a.model, model_cfg, fg_loss=a.fg_loss)
     cfg = TrainCfg(
         steps=a.steps,
@@ -148,6 +150,7 @@ def _cmd_train(a: argparse.Namespace) -> None:
         threads=a.threads or torch.get_num_threads(),
         data_weights=tuple(a.data_weights or ()),
         device=a.device,
+        photo_aug=a.photo_aug,
     )
     log = train_model(adapter, a.data, a.out, cfg, init=a.init)
     print(f"trained to step {log.get('step')}: {log} -> {a.out}/best.pt, {a.out}/last.pt")
@@ -367,6 +370,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tr.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all)")
     tr.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or a CUDA index N")
+    tr.add_argument(
+        "--photo-aug",
+        action="store_true",
+        help="fastseg: also augment with what real photos bring (greyscale, strong exposure, "
+        "motion blur, JPEG)",
+    )
     tr.add_argument(
         "--init",
         default=None,

@@ -76,6 +76,8 @@ class TrainCfg:
             e.g. ``(1, 1)`` draws 30 photos of your own as often as 900 synthetic images).
         device: Torch device of the network and batches: ``cpu``, ``cuda``, ``cuda:N`` or a
             bare CUDA index ``N`` (see :func:`torch_device`).
+        photo_aug: fastseg: also the changes real photos bring, beyond the renderer's range
+            (:func:`_photo_augment`: greyscale, strong under/over-exposure, motion blur, JPEG).
     """
 
     steps: int = 2000
@@ -89,6 +91,7 @@ class TrainCfg:
     crop: int = 320
     data_weights: tuple[float, ...] = ()
     device: str = "cpu"
+    photo_aug: bool = False
 
 
 def torch_device(name: str) -> torch.device:
@@ -224,7 +227,26 @@ def draw_probs(sizes: list[int], weights: tuple[float, ...]) -> np.ndarray | Non
     return np.repeat(w / w.sum() / np.maximum(sizes, 1), sizes)
 
 
-def _augment(rgb: np.ndarray, lab: np.ndarray, rng: np.random.Generator):
+def _photo_augment(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Changes a real camera or photo brings that the renderer's randomisation does not, on a
+    float (H, W, 3) image in 0–255, before the read noise: a monochrome camera (p 0.1),
+    exposure × 0.4–1.9 (p 0.15), a 3–9 px motion blur at a random angle (p 0.1). JPEG comes
+    last, in :func:`_augment`."""
+    if rng.uniform() < 0.1:
+        x = np.repeat((x @ np.array([0.299, 0.587, 0.114], np.float32))[..., None], 3, axis=2)
+    if rng.uniform() < 0.15:
+        x = x * rng.uniform(0.4, 1.9)
+    if rng.uniform() < 0.1:
+        n = int(rng.integers(3, 10))
+        k = np.zeros((n, n), np.float32)
+        k[n // 2] = 1.0 / n
+        rot = cv2.getRotationMatrix2D(((n - 1) / 2, (n - 1) / 2), float(rng.uniform(0, 180)), 1)
+        k = cv2.warpAffine(k, rot, (n, n))
+        x = cv2.filter2D(x, -1, k / max(float(k.sum()), 1e-6), borderType=cv2.BORDER_REFLECT)
+    return x
+
+
+def _augment(rgb: np.ndarray, lab: np.ndarray, rng: np.random.Generator, photo: bool = False):
     if rng.uniform() < 0.5:
         rgb, lab = rgb[:, ::-1], lab[:, ::-1]
     if rng.uniform() < 0.5:
@@ -233,8 +255,15 @@ def _augment(rgb: np.ndarray, lab: np.ndarray, rng: np.random.Generator):
     x = x * rng.uniform(0.7, 1.3, 3) + rng.uniform(-25, 25)  # colour/brightness jitter
     if rng.uniform() < 0.3:
         x = cv2.GaussianBlur(x, (3, 3), rng.uniform(0.3, 1.0))
+    if photo:
+        x = _photo_augment(x, rng)
     x += rng.normal(0, rng.uniform(0, 6), x.shape)
-    return np.clip(x, 0, 255).astype(np.uint8), np.ascontiguousarray(lab)
+    out = np.clip(x, 0, 255).astype(np.uint8)
+    if photo and rng.uniform() < 0.3:  # JPEG at quality 20-90, last as in a camera
+        q = int(rng.integers(20, 91))
+        _, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, q])
+        out = cv2.imdecode(buf, cv2.IMREAD_COLOR)  # channel order does not matter here
+    return out, np.ascontiguousarray(lab)
 
 
 def _label_image(anns: list[dict[str, Any]], shape: tuple[int, int]) -> np.ndarray:
@@ -244,13 +273,13 @@ def _label_image(anns: list[dict[str, Any]], shape: tuple[int, int]) -> np.ndarr
     return lab
 
 
-def _batch(items, cfg: FastSegCfg, rng: np.random.Generator, crop: int = 0):
+def _batch(items, cfg: FastSegCfg, rng: np.random.Generator, crop: int = 0, photo: bool = False):
     """Images (B, 3, h, w), full-resolution labels (B, h, w), half-resolution labels."""
     xs, ys, hs = [], [], []
     for path, anns, _ in items:
         rgb = read_rgb(path)
         lab = _label_image(anns, rgb.shape[:2]).astype(np.int32)
-        rgb, lab = _augment(rgb, lab, rng)
+        rgb, lab = _augment(rgb, lab, rng, photo)
         size = net_size(*rgb.shape[:2], cfg.width)
         if size != rgb.shape[:2]:
             rgb = cv2.resize(rgb, (size[1], size[0]), interpolation=cv2.INTER_AREA)
@@ -370,7 +399,7 @@ class FastSegAdapter:
 
     def loss(self, items, rng, cfg):
         dev = next(self.net.parameters()).device
-        x, y, y_half = (t.to(dev) for t in _batch(items, self.cfg, rng, cfg.crop))
+        x, y, y_half = (t.to(dev) for t in _batch(items, self.cfg, rng, cfg.crop, cfg.photo_aug))
         fg_logit, emb = self.net(x)
         loss, fl, disc = fastseg_loss(fg_logit, emb, y, y_half, self.cfg, self.fg_loss)
         return loss, {"fg": float(fl.item()), "disc": float(disc.item())}
@@ -496,6 +525,8 @@ def train_model(
     }
     if cfg.data_weights:
         meta["data_weights"] = list(cfg.data_weights)
+    if cfg.photo_aug:
+        meta["photo_aug"] = True
     last = run / "last.pt"
     if init is not None and not last.is_file():
         fresh = init_weights(net, init)
