@@ -200,8 +200,8 @@ class FastSegNet(nn.Module):
 def _cat_conv(seq: nn.Sequential, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """``seq(torch.cat([a, b], dim=1))`` for a ``seq`` that starts with a bias-free 3×3
     convolution, computed as the sum of that convolution's halves over ``a`` and ``b``: the same
-    function and weights, without the concatenated copy (-10 % of the network's CPU time at
-    640×480)."""
+    function and weights, without the concatenated copy (network forward at 640×480, median
+    of 80 interleaved calls: 61 → 58 ms on 2 threads, 132 → 125 ms on 1)."""
     conv = seq[0]
     na = a.shape[1]
     w = conv.weight
