@@ -75,3 +75,16 @@ def test_segment_command_handles_any_size_and_bad_files(samples, tmp_path, capsy
             m = mask_utils.decode({**r["segmentation"], "counts": r["segmentation"]["counts"]})
             assert m.shape == shape and int(m.sum()) == r["area"] and 0 < r["score"] <= 1
             assert np.allclose(mask_utils.toBbox(r["segmentation"]), r["bbox"], atol=0.01)
+
+
+def test_bench_robustness_needs_data_and_known_changes(tmp_path, capsys):
+    assert main(["bench", "robustness", "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err.startswith("cablesort: error: --data:")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    rc = main(
+        ["bench", "robustness", "--data", str(empty), "--out", str(tmp_path), "--perturb", "fog"]
+    )
+    assert rc == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("cablesort: error: --perturb: unknown ['fog']")
