@@ -445,6 +445,8 @@ def test_bench_robustness_scores_like_table2_and_keeps_rows(tiny_data):
     assert s["clean"]["inst_miou"] == round(direct.inst_miou, 4)
     assert s["clean"]["n_images"] == 2
     assert json.loads((out / "robustness.fastseg.json").read_text())["jpeg20"] == s["jpeg20"]
+    again = bench_robustness(ds, out, "fastseg", limit=2, which=["grey"])  # earlier rows kept
+    assert again["clean"] == s["clean"] and "grey" in again
     with pytest.raises(SpecError, match="^--perturb: unknown"):
         bench_robustness(ds, out, "fastseg", which=["fog"])
 

@@ -18,11 +18,13 @@ of :mod:`cablesort.perception.metrics`). The changes (:data:`PERTURBATIONS`):
 
 Geometric changes are applied to the true masks too (nearest neighbour), so every score
 compares like with like. The rows are written after each change
-(``DIR/robustness.<model>.json``): an interrupted run keeps what it finished.
+(``DIR/robustness.<model>.json``): an interrupted run keeps what it finished, and a run of some
+changes keeps the rows of the others (same model and checkpoint).
 """
 
 from __future__ import annotations
 
+import json
 import platform
 from collections.abc import Callable
 from pathlib import Path
@@ -101,8 +103,7 @@ def _zoom(s: float) -> Perturbation:
 
 
 def _grey(x: np.ndarray) -> np.ndarray:
-    g = x @ np.array([0.299, 0.587, 0.114], np.float32)
-    return np.repeat(g[..., None], 3, axis=2)
+    return cv2.cvtColor(cv2.cvtColor(x, cv2.COLOR_RGB2GRAY), cv2.COLOR_GRAY2RGB)
 
 
 PERTURBATIONS: dict[str, Perturbation] = {
@@ -155,8 +156,12 @@ def bench_robustness(
     seg = get_segmenter(model, checkpoint)
     root = ensure_writable_dir(out)
     dest = root / f"robustness.{model}.json"
-    summary: dict[str, Any] = {"model": model, "checkpoint": checkpoint}
-    summary["hardware"] = f"{platform.machine()} CPU"
+    summary: dict[str, Any] = {}
+    if dest.is_file():  # rows of changes run before for this model and checkpoint are kept
+        old = json.loads(dest.read_text())
+        if (old.get("model"), old.get("checkpoint")) == (model, checkpoint):
+            summary = old
+    summary.update(model=model, checkpoint=checkpoint, hardware=f"{platform.machine()} CPU")
     for name in which:
         scores, errors = [], []
         for path, anns, _ in items:
@@ -185,7 +190,7 @@ def bench_robustness(
 
 def format_robustness(summary: dict[str, Any]) -> str:
     """One line per perturbation, with the change from ``clean`` where it was run."""
-    rows = {k: v for k, v in summary.items() if isinstance(v, dict)}
+    rows = {k: summary[k] for k in PERTURBATIONS if isinstance(summary.get(k), dict)}
     base = rows.get("clean")
     lines = [f"robustness of {summary['model']}: SemIoU  InstmIoU  F1"]
     for k, r in rows.items():

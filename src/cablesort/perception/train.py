@@ -233,7 +233,8 @@ def _photo_augment(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     exposure × 0.4–1.9 (p 0.15), a 3–9 px motion blur at a random angle (p 0.1). JPEG comes
     last, in :func:`_augment`."""
     if rng.uniform() < 0.1:
-        x = np.repeat((x @ np.array([0.299, 0.587, 0.114], np.float32))[..., None], 3, axis=2)
+        g = cv2.cvtColor(x.astype(np.float32), cv2.COLOR_RGB2GRAY)
+        x = cv2.cvtColor(g, cv2.COLOR_GRAY2RGB)
     if rng.uniform() < 0.15:
         x = x * rng.uniform(0.4, 1.9)
     if rng.uniform() < 0.1:
