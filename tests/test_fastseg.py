@@ -447,6 +447,9 @@ def test_bench_robustness_scores_like_table2_and_keeps_rows(tiny_data):
     assert json.loads((out / "robustness.fastseg.json").read_text())["jpeg20"] == s["jpeg20"]
     again = bench_robustness(ds, out, "fastseg", limit=2, which=["grey"])  # earlier rows kept
     assert again["clean"] == s["clean"] and "grey" in again
+    import imageio.v3 as iio
+
+    assert iio.imread(out / "robustness.fastseg.png").shape == (240, 320, 3)  # one tile: grey
     with pytest.raises(SpecError, match="^--perturb: unknown"):
         bench_robustness(ds, out, "fastseg", which=["fog"])
 

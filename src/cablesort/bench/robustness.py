@@ -19,7 +19,8 @@ of :mod:`cablesort.perception.metrics`). The changes (:data:`PERTURBATIONS`):
 Geometric changes are applied to the true masks too (nearest neighbour), so every score
 compares like with like. The rows are written after each change
 (``DIR/robustness.<model>.json``): an interrupted run keeps what it finished, and a run of some
-changes keeps the rows of the others (same model and checkpoint).
+changes keeps the rows of the others (same model and checkpoint). ``DIR/robustness.<model>.png``
+shows the model's masks on the first image under each change run.
 """
 
 from __future__ import annotations
@@ -162,9 +163,10 @@ def bench_robustness(
         if (old.get("model"), old.get("checkpoint")) == (model, checkpoint):
             summary = old
     summary.update(model=model, checkpoint=checkpoint, hardware=f"{platform.machine()} CPU")
+    tiles: list[np.ndarray] = []
     for name in which:
         scores, errors = [], []
-        for path, anns, _ in items:
+        for k, (path, anns, _) in enumerate(items):
             rgb, gt = PERTURBATIONS[name](
                 read_rgb(path), [g.mask for g in instances_from_coco(anns)]
             )
@@ -174,6 +176,8 @@ def bench_robustness(
                 errors.append(f"{path.name}: {type(e).__name__}: {e}")
                 pred = []
             scores.append(score_image(pred, gt))
+            if k == 0:
+                tiles.append(_tile(rgb, pred, name))
         s = aggregate(scores)
         row = {
             "sem_iou": round(s.sem_iou, 4),
@@ -185,7 +189,24 @@ def bench_robustness(
             row["errors"] = errors[:20]
         summary[name] = row
         atomic_write_json(dest, summary, indent=1)  # after every change: nothing finished is lost
+    from cablesort.bench.table2 import _grid
+    from cablesort.io import write_png
+
+    write_png(root / f"robustness.{model}.png", _grid(tiles, cols=4)[::2, ::2])
     return summary
+
+
+def _tile(rgb: np.ndarray, masks: list[np.ndarray], title: str) -> np.ndarray:
+    """The predicted masks over the changed image, 640×480, titled."""
+    from cablesort.perception.instance import Instance, label_image
+    from cablesort.viz import overlay_instances
+
+    lab = label_image([Instance(m, 1.0) for m in masks], rgb.shape[:2])
+    tile = cv2.resize(np.ascontiguousarray(overlay_instances(rgb, lab)), (640, 480))
+    org = (8, 470)
+    cv2.putText(tile, title, org, cv2.FONT_HERSHEY_SIMPLEX, 0.9, (0, 0, 0), 5, cv2.LINE_AA)
+    cv2.putText(tile, title, org, cv2.FONT_HERSHEY_SIMPLEX, 0.9, (255, 255, 255), 2, cv2.LINE_AA)
+    return tile
 
 
 def format_robustness(summary: dict[str, Any]) -> str:
