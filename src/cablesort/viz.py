@@ -9,13 +9,31 @@ import numpy as np
 
 from cablesort.dataset.groundtruth import Centerline, Crossing
 
-__all__ = ["instance_colours", "overlay_instances"]
+__all__ = ["instance_colours", "overlay_instances", "put_title", "grid"]
 
 
-def _text(bgr: np.ndarray, text: str, org: tuple[int, int], scale: float = 0.45) -> None:
-    """White text with a black outline."""
-    for colour, th in (((0, 0, 0), 3), ((255, 255, 255), 1)):
+def _text(
+    bgr: np.ndarray, text: str, org: tuple[int, int], scale: float = 0.45, thickness: int = 1
+) -> None:
+    """White text with a black outline (in place; the same in RGB and BGR)."""
+    for colour, th in (((0, 0, 0), thickness + 2), ((255, 255, 255), thickness)):
         cv2.putText(bgr, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, colour, th, cv2.LINE_AA)
+
+
+def put_title(img: np.ndarray, title: str, scale: float = 0.7) -> None:
+    """Write ``title`` in the bottom-left corner of an (H, W, 3) uint8 image, in place."""
+    _text(img, title, (8, img.shape[0] - 10), scale, thickness=2)
+
+
+def grid(tiles: list[np.ndarray], cols: int = 3) -> np.ndarray:
+    """Tiles (equal (h, w, 3) shapes) in rows of ``cols``, padded with black."""
+    h, w = tiles[0].shape[:2]
+    rows = -(-len(tiles) // cols)
+    out = np.zeros((rows * h, min(cols, len(tiles)) * w, 3), np.uint8)
+    for k, t in enumerate(tiles):
+        r, c = divmod(k, cols)
+        out[r * h : (r + 1) * h, c * w : (c + 1) * w] = t
+    return out
 
 
 def _mark_crossing(

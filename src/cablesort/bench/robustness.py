@@ -189,23 +189,21 @@ def bench_robustness(
             row["errors"] = errors[:20]
         summary[name] = row
         atomic_write_json(dest, summary, indent=1)  # after every change: nothing finished is lost
-    from cablesort.bench.table2 import _grid
     from cablesort.io import write_png
+    from cablesort.viz import grid
 
-    write_png(root / f"robustness.{model}.png", _grid(tiles, cols=4)[::2, ::2])
+    write_png(root / f"robustness.{model}.png", grid(tiles, cols=4)[::2, ::2])
     return summary
 
 
 def _tile(rgb: np.ndarray, masks: list[np.ndarray], title: str) -> np.ndarray:
     """The predicted masks over the changed image, 640×480, titled."""
     from cablesort.perception.instance import Instance, label_image
-    from cablesort.viz import overlay_instances
+    from cablesort.viz import overlay_instances, put_title
 
     lab = label_image([Instance(m, 1.0) for m in masks], rgb.shape[:2])
     tile = cv2.resize(np.ascontiguousarray(overlay_instances(rgb, lab)), (640, 480))
-    org = (8, 470)
-    cv2.putText(tile, title, org, cv2.FONT_HERSHEY_SIMPLEX, 0.9, (0, 0, 0), 5, cv2.LINE_AA)
-    cv2.putText(tile, title, org, cv2.FONT_HERSHEY_SIMPLEX, 0.9, (255, 255, 255), 2, cv2.LINE_AA)
+    put_title(tile, title, 0.9)
     return tile
 
 

@@ -18,7 +18,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from cablesort.errors import CableSortError, SpecError
@@ -61,7 +60,7 @@ def _fig3_panel(rgb: np.ndarray, masks: list[np.ndarray], image: Path, title: st
     from cablesort.grasp import plan_grasp
     from cablesort.grasp.inputs import find_calibration
     from cablesort.structure import analyze
-    from cablesort.viz import overlay_plan
+    from cablesort.viz import overlay_plan, put_title
 
     st = analyze(rgb, masks)
     try:
@@ -70,9 +69,7 @@ def _fig3_panel(rgb: np.ndarray, masks: list[np.ndarray], image: Path, title: st
     except CableSortError:  # no calibration beside the image: segmentation + structure only
         panel = overlay_plan(rgb, st, None)
     panel = np.ascontiguousarray(panel)
-    org = (8, panel.shape[0] - 10)
-    cv2.putText(panel, title, org, cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 4, cv2.LINE_AA)
-    cv2.putText(panel, title, org, cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2, cv2.LINE_AA)
+    put_title(panel, title)
     return panel
 
 
@@ -165,6 +162,7 @@ def _write_fig3(folder: Path, panels: dict[int, dict[str, np.ndarray]]) -> None:
     import imageio.v3 as iio
 
     from cablesort.io import write_png
+    from cablesort.viz import grid
 
     folder.mkdir(exist_ok=True)
     for img_id, row in panels.items():
@@ -173,18 +171,7 @@ def _write_fig3(folder: Path, panels: dict[int, dict[str, np.ndarray]]) -> None:
         files = sorted(
             folder.glob(f"{img_id}.*.png"), key=lambda f: (".ground_truth." not in f.name, f.name)
         )
-        write_png(folder / f"{img_id}.png", _grid([iio.imread(f)[..., :3] for f in files]))
-
-
-def _grid(tiles: list[np.ndarray], cols: int = 3) -> np.ndarray:
-    """Tiles (equal shapes) in rows of ``cols``, padded with black."""
-    h, w = tiles[0].shape[:2]
-    rows = -(-len(tiles) // cols)
-    out = np.zeros((rows * h, min(cols, len(tiles)) * w, 3), np.uint8)
-    for k, t in enumerate(tiles):
-        r, c = divmod(k, cols)
-        out[r * h : (r + 1) * h, c * w : (c + 1) * w] = t
-    return out
+        write_png(folder / f"{img_id}.png", grid([iio.imread(f)[..., :3] for f in files]))
 
 
 def _threads() -> int:

@@ -420,18 +420,17 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
     # pixel-count thresholds hold at `width` (the post-filter's at its `ref_width`); an image of
     # another size scales them by area
     lab = _absorb_small_pieces(lab, int(round(cfg.min_piece * (w / cfg.width) ** 2)))
-    post = cfg.post
     insts = []
     max_hw = cfg.max_half_width * w / cfg.width if cfg.max_half_width > 0 else np.inf
     for k in range(1, len(C) + 1):
         m = lab == k
         if m.any() and (max_hw == np.inf or _half_width(m) <= max_hw):
             insts.append(Instance(m, float(fg[m].mean())))
-    if post.split_junctions:  # here, where the embeddings can veto a split
-        min_area = min_area_px(post, w)
+    if cfg.post.split_junctions:  # here, where the embeddings can veto a split
+        min_area = min_area_px(cfg.post, w)
         insts = [i for inst in insts for i in _split(inst, fg, emb, cfg, min_area)]
-        return postfilter(insts, replace(post, split_junctions=False))
-    return postfilter(insts, post)
+        return postfilter(insts, replace(cfg.post, split_junctions=False))
+    return postfilter(insts, cfg.post)
 
 
 def _split(
