@@ -77,10 +77,11 @@ def test_mask2former_builds_from_config_trains_and_round_trips(tiny_ds, tmp_path
 def test_yolo_polygons_cover_the_masks_and_a_tiny_run_trains(tiny_ds, tmp_path):
     pytest.importorskip("ultralytics")  # the optional [yolo] extra (own venv in .ci/run)
     import cv2
+    from ultralytics.data.utils import polygon2mask
 
     from cablesort.perception.instance import instances_from_coco
     from cablesort.perception.train import load_coco_dir
-    from cablesort.perception.yolo import YoloSeg, mask_polygon, train_yolo
+    from cablesort.perception.yolo import YoloSeg, export_yolo_dataset, mask_polygon, train_yolo
 
     # a cable cut in two by another stays one polygon whose fill covers both pieces
     for _, anns, _ in load_coco_dir(tiny_ds):
@@ -90,6 +91,23 @@ def test_yolo_polygons_cover_the_masks_and_a_tiny_run_trains(tiny_ds, tmp_path):
             cv2.fillPoly(fill, [np.round(poly).astype(np.int32)], 1)
             inter = (fill.astype(bool) & inst.mask).sum()
             assert inter / inst.mask.sum() > 0.85
+    # the exported labels, rasterised the way ultralytics does, are the masks (not shifted)
+    export_yolo_dataset(tiny_ds, tmp_path / "yds")
+    ious = []
+    for _, anns, img_id in load_coco_dir(tiny_ds):
+        part = "val" if (tmp_path / "yds/labels/val" / f"{img_id}.txt").is_file() else "train"
+        text = (tmp_path / f"yds/labels/{part}/{img_id}.txt").read_text()
+        lines = [ln for ln in text.splitlines() if ln.strip()]
+        masks = [i.mask for i in instances_from_coco(anns) if i.mask.any()]
+        assert len(lines) == len(masks)
+        for line, m in zip(lines, masks, strict=True):
+            h, w = m.shape
+            xy = np.array(line.split()[1:], float).reshape(-1, 2) * [w, h]
+            lab = polygon2mask((h, w), [xy.reshape(-1)], color=1).astype(bool)
+            ious.append((lab & m).sum() / (lab | m).sum())
+    assert np.mean(ious) > 0.95, np.mean(ious)
+    with pytest.raises(SpecError, match="--mask-ratio"):
+        train_yolo(tiny_ds, tmp_path / "ybad", epochs=1, mask_ratio=3)
     best = train_yolo(tiny_ds, tmp_path / "yrun", epochs=1, batch=2, workers=0)
     assert best.is_file()
     seg = YoloSeg.from_checkpoint(best)

@@ -110,7 +110,15 @@ def _cmd_train(a: argparse.Namespace) -> None:
         if len(a.data) != 1:
             raise CableSortError("--data: yolov8-seg trains on one dataset folder")
         best = train_yolo(
-            a.data[0], a.out, epochs=a.epochs, batch=a.batch, device=a.device, init=a.init
+            a.data[0],
+            a.out,
+            epochs=a.epochs,
+            batch=a.batch,
+            device=a.device,
+            init=a.init,
+            mask_ratio=a.mask_ratio,
+            hours=a.hours,
+            lr0=a.lr,
         )
         print(f"trained yolov8-seg -> {best}")
         return
@@ -364,6 +372,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--steps", type=int, default=2000, help="optimiser steps (fastseg, mask2former)"
     )
     tr.add_argument("--epochs", type=int, default=10, help="epochs (yolov8-seg)")
+    tr.add_argument(
+        "--hours", type=float, default=None, help="yolov8-seg: train this long instead of --epochs"
+    )
+    tr.add_argument(
+        "--mask-ratio",
+        type=int,
+        default=2,
+        help="yolov8-seg: label-mask downsampling for the mask loss (1, 2, 4; ultralytics: 4)",
+    )
     tr.add_argument("--batch", type=int, default=4)
     tr.add_argument(
         "--lr", type=float, default=None, help="peak learning rate (default: per model)"

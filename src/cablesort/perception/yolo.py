@@ -85,8 +85,12 @@ def export_yolo_dataset(data: str | Path, out: str | Path, val_frac: float = 0.1
             if poly is None:
                 continue
             h, w = inst.mask.shape
-            xy = (poly / np.array([w, h], np.float32)).clip(0, 1).reshape(-1)
-            lines.append("0 " + " ".join(f"{v:.5f}" for v in xy))
+            # Vertices are boundary-pixel centres; ultralytics rasterises labels with an int32
+            # cast (truncation) before cv2.fillPoly, so +0.5 px makes that cast land on the
+            # pixel itself. Without it every label mask sits ~0.5 px up-left of the cable:
+            # IoU 0.88 with the true mask instead of 0.99 (7-px cables).
+            xy = ((poly + 0.5) / np.array([w, h], np.float32)).clip(0, 1).reshape(-1)
+            lines.append("0 " + " ".join(f"{v:.6f}" for v in xy))
         (out / "labels" / part / f"{img_id}.txt").write_text("\n".join(lines) + "\n")
     yaml = out / "data.yaml"
     yaml.write_text(f"path: {out}\ntrain: images/train\nval: images/val\nnames:\n  0: cable\n")
@@ -148,20 +152,37 @@ def train_yolo(
     workers: int = 2,
     model_yaml: str = "yolov8n-seg.yaml",
     init: str | Path | None = None,
+    mask_ratio: int = 2,
+    hours: float | None = None,
+    lr0: float | None = None,
 ) -> Path:
     """Train (or resume) YOLOv8-seg from scratch or from ``init``'s weights; returns
     ``RUN/weights/best.pt``.
 
     ultralytics' trainer does the augmentation (HSV jitter, flips, mosaic, scale), the
     validation on the hold-out each epoch and the checkpoints; ``RUN/weights/last.pt`` resumes.
-    Two of its defaults are changed for cables: random scaling is ±25 % instead of ±50 %
-    (cables are 5–11 px wide at 640 px and the camera distance varies by ±15 %; half scale
-    would make them thinner than any test image), and mosaic is switched off for the second
-    half of the epochs (ultralytics' ``close_mosaic=10`` never fires in runs under 10 epochs).
+    Some of its defaults are changed for our data. Each batch is one optimiser step:
+    ultralytics accumulates gradients to a nominal batch of 64, so at batch 8 an epoch of 900
+    images was 14 steps, and a CPU run of a few epochs barely trained. Random scaling is ±25 %
+    instead of ±50 % (cables are 5–11 px wide at 640 px and the camera distance varies by
+    ±15 %; half scale would make them thinner than any test image), and mosaic is switched off
+    for the second half of the epochs (ultralytics' ``close_mosaic=10`` never fires in runs
+    under 10 epochs).
+
+    The mask loss is computed at ``imgsz / mask_ratio`` (ultralytics' default 4). A 7-px cable
+    is under 2 px wide at 1/4 resolution, where the label masks themselves keep IoU 0.75 with
+    the true masks; at 1/2 they keep 0.86 and at full resolution 0.99. On the 2-core CPU at
+    batch 8 an iteration takes about 4.1 s at ratio 4, 4.5 s at 2 and 8.3 s at 1.
 
     Args:
         init: A ``best.pt``/``last.pt`` of an earlier run to start from (a new schedule, not a
-            resume), e.g. the shipped ``models/yolov8-seg.pt``.
+            resume), e.g. the shipped ``models/yolov8-seg.pt``. Its warm-up is one epoch
+            (ultralytics: 3), the bias learning rate rising from 0.
+        mask_ratio: Downsampling of the label masks for the mask loss (1, 2 or 4).
+        hours: Train for this long instead of ``epochs`` (ultralytics' ``time``: the schedule
+            is fitted to the time after the first epoch; mosaic is off for the last
+            ``epochs // 2`` epochs).
+        lr0: Initial learning rate (default: ultralytics' choice, AdamW 0.002 for short runs).
     """
     _need_ultralytics()
     from ultralytics import YOLO
@@ -170,12 +191,17 @@ def train_yolo(
 
     if init is not None and not Path(init).is_file():
         raise SpecError("--init", f"no such file: {init}")
+    if mask_ratio not in (1, 2, 4):
+        raise SpecError("--mask-ratio", f"1, 2 or 4, got {mask_ratio}")
+    if hours is not None and not hours > 0:
+        raise SpecError("--hours", f"must be > 0, got {hours}")
     run = Path(run).resolve()
     run.mkdir(parents=True, exist_ok=True)
     yaml = export_yolo_dataset(data, run / "dataset")
     last = run / "weights" / "last.pt"
     seeds = sorted(i for *_, i in load_coco_dir(data))
     meta = {"data": str(data), "seed_range": [seeds[0], seeds[-1]], "model": model_yaml}
+    meta["mask_ratio"] = mask_ratio
     if init is not None:
         meta["init"] = str(init)
     (run / "cablesort_meta.json").write_text(json.dumps(meta))
@@ -191,6 +217,11 @@ def train_yolo(
             pretrained=str(Path(init).resolve()) if init is not None else False,
             scale=0.25,
             close_mosaic=max(1, epochs // 2),
+            mask_ratio=mask_ratio,
+            nbs=batch,  # one optimiser step per batch (ultralytics accumulates up to 64 images)
+            **({"time": hours} if hours is not None else {}),
+            **({"lr0": lr0, "optimizer": "AdamW"} if lr0 is not None else {}),
+            **({"warmup_epochs": 1.0, "warmup_bias_lr": 0.0} if init is not None else {}),
             project=str(run.parent),
             name=run.name,
             exist_ok=True,
