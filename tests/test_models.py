@@ -81,7 +81,13 @@ def test_yolo_polygons_cover_the_masks_and_a_tiny_run_trains(tiny_ds, tmp_path):
 
     from cablesort.perception.instance import instances_from_coco
     from cablesort.perception.train import load_coco_dir
-    from cablesort.perception.yolo import YoloSeg, export_yolo_dataset, mask_polygon, train_yolo
+    from cablesort.perception.yolo import (
+        YoloSeg,
+        export_yolo_dataset,
+        mask_polygon,
+        train_yolo,
+        tune_yolo,
+    )
 
     # a cable cut in two by another stays one polygon whose fill covers both pieces
     for _, anns, _ in load_coco_dir(tiny_ds):
@@ -111,6 +117,11 @@ def test_yolo_polygons_cover_the_masks_and_a_tiny_run_trains(tiny_ds, tmp_path):
     best = train_yolo(tiny_ds, tmp_path / "yrun", epochs=1, batch=2, workers=0)
     assert best.is_file()
     seg = YoloSeg.from_checkpoint(best)
+    assert seg.post.min_score == 0.25  # ultralytics' default until tuned
+    # tune: the threshold chosen on the hold-out travels in the checkpoint
+    chosen = tune_yolo(best, tiny_ds, tmp_path / "tuned.pt", grid=(0.02, 0.3))
+    assert chosen["min_score"] in (0.02, 0.3) and 0.0 <= chosen["objective"] <= 1.0
+    assert YoloSeg.from_checkpoint(tmp_path / "tuned.pt").post.min_score == chosen["min_score"]
     pred = seg.predict(np.zeros((120, 160, 3), np.uint8))
     assert all(p.mask.shape == (120, 160) for p in pred)
     meta = json.loads((tmp_path / "yrun" / "cablesort_meta.json").read_text())

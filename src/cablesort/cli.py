@@ -177,6 +177,12 @@ def _cmd_demo(a: argparse.Namespace) -> None:
 
 
 def _cmd_tune(a: argparse.Namespace) -> None:
+    if a.model == "yolov8-seg":
+        from cablesort.perception.yolo import tune_yolo
+
+        best = tune_yolo(a.checkpoint, a.data, a.out, limit=a.limit)
+        print(f"best on the training hold-out: {best} -> {a.out}")
+        return
     from cablesort.perception.tune import tune_fastseg
 
     best = tune_fastseg(a.checkpoint, a.data, a.out, limit=a.limit)
@@ -434,8 +440,11 @@ def build_parser() -> argparse.ArgumentParser:
     de.set_defaults(func=_cmd_demo)
 
     tu = sub.add_parser(
-        "tune", help="choose fastseg's post-processing on a training folder's hold-out"
+        "tune",
+        help="choose fastseg's post-processing (or yolov8-seg's confidence) on a training "
+        "folder's hold-out",
     )
+    tu.add_argument("--model", default="fastseg", choices=["fastseg", "yolov8-seg"])
     tu.add_argument("--checkpoint", required=True)
     tu.add_argument("--data", required=True, help="the training folder (its last 10 %%)")
     tu.add_argument("--out", required=True, help="tuned checkpoint to write")

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -29,9 +30,18 @@ from cablesort.perception.segmenter import (
     register,
 )
 
-__all__ = ["export_yolo_dataset", "mask_polygon", "YoloSeg", "train_yolo", "DEFAULT_CHECKPOINT"]
+__all__ = [
+    "export_yolo_dataset",
+    "mask_polygon",
+    "YoloSeg",
+    "train_yolo",
+    "tune_yolo",
+    "DEFAULT_CHECKPOINT",
+]
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[3] / "models" / "yolov8-seg.pt"
+TUNED_KEY = "cablesort_post"  # checkpoint entry with the settings tune_yolo chose
+SCORE_GRID = (0.01, 0.02, 0.03, 0.05, 0.08, 0.1, 0.15, 0.25, 0.4)
 
 
 def _need_ultralytics():
@@ -118,9 +128,15 @@ class YoloSeg:
             raise SpecError("--checkpoint", f"no such file: {p}")
         try:
             model = YOLO(str(p), task="segment")
+            import torch
+
+            extra = torch.load(p, map_location="cpu", weights_only=False).get(TUNED_KEY, {})
         except Exception as e:  # noqa: BLE001 - any corrupt file is one clear error
             raise SpecError("--checkpoint", f"cannot load {p}: {e}") from None
-        return cls(model)
+        seg = cls(model)
+        if "min_score" in extra:  # written by tune_yolo
+            seg.post = replace(seg.post, min_score=float(extra["min_score"]))
+        return seg
 
     def predict(self, rgb: np.ndarray) -> list[Instance]:
         """Instances of an (H, W, 3) uint8 RGB image of any size."""
@@ -231,6 +247,53 @@ def train_yolo(
     best = run / "weights" / "best.pt"
     if not best.is_file():
         raise SpecError("--out", f"ultralytics wrote no {best}")
+    return best
+
+
+def tune_yolo(
+    checkpoint: str | Path,
+    data: str | Path,
+    out: str | Path,
+    val_frac: float = 0.1,
+    grid: tuple[float, ...] = SCORE_GRID,
+    limit: int | None = None,
+) -> dict[str, Any]:
+    """Choose YOLO's confidence threshold on the last ``val_frac`` of a *training* folder.
+
+    Scored like :func:`~cablesort.perception.tune.tune_fastseg` (mean of InstmIoU, SemIoU and
+    F1). Writes a copy of the checkpoint that carries the threshold (``YoloSeg.from_checkpoint``
+    applies it); returns the threshold with its hold-out scores.
+    """
+    import torch
+
+    from cablesort.io import read_rgb
+    from cablesort.perception.metrics import aggregate, score_image
+    from cablesort.perception.train import split_holdout
+
+    hold = split_holdout(data, val_frac)[1][:limit]
+    seg = YoloSeg.from_checkpoint(checkpoint)
+    seg.post = replace(seg.post, min_score=min(grid))
+    cache = []
+    for path, anns, _ in hold:
+        cache.append((seg.predict(read_rgb(path)), [g.mask for g in instances_from_coco(anns)]))
+    rows = []
+    for t in grid:  # a kept mask depends only on higher-scored ones: filtering later is exact
+        s = aggregate([score_image([p.mask for p in pr if p.score >= t], g) for pr, g in cache])
+        obj = (s.inst_miou + s.sem_iou + s.f1) / 3
+        rows.append(
+            {
+                "min_score": t,
+                "objective": obj,
+                "inst_miou": s.inst_miou,
+                "sem_iou": s.sem_iou,
+                "f1": s.f1,
+            }
+        )
+    best = max(rows, key=lambda r: r["objective"])
+    ck = torch.load(Path(checkpoint), map_location="cpu", weights_only=False)
+    ck[TUNED_KEY] = {"min_score": best["min_score"], "holdout": rows, "n_holdout": len(cache)}
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    torch.save(ck, out)
     return best
 
 
