@@ -263,6 +263,9 @@ def tune_yolo(
     Scored like :func:`~cablesort.perception.tune.tune_fastseg` (mean of InstmIoU, SemIoU and
     F1). Writes a copy of the checkpoint that carries the threshold (``YoloSeg.from_checkpoint``
     applies it); returns the threshold with its hold-out scores.
+
+    Raises:
+        SpecError: a CableSort folder of validation/benchmark seeds (>= 9000).
     """
     import torch
 
