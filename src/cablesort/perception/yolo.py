@@ -128,12 +128,10 @@ class YoloSeg:
             raise SpecError("--checkpoint", f"no such file: {p}")
         try:
             model = YOLO(str(p), task="segment")
-            import torch
-
-            extra = torch.load(p, map_location="cpu", weights_only=False).get(TUNED_KEY, {})
         except Exception as e:  # noqa: BLE001 - any corrupt file is one clear error
             raise SpecError("--checkpoint", f"cannot load {p}: {e}") from None
         seg = cls(model)
+        extra = (model.ckpt or {}).get(TUNED_KEY, {})  # the checkpoint dict ultralytics read
         if "min_score" in extra:  # written by tune_yolo
             seg.post = replace(seg.post, min_score=float(extra["min_score"]))
         return seg
