@@ -122,8 +122,12 @@ def test_yolo_polygons_cover_the_masks_and_a_tiny_run_trains(tiny_ds, tmp_path):
     chosen = tune_yolo(best, tiny_ds, tmp_path / "tuned.pt", grid=(0.02, 0.3))
     assert chosen["min_score"] in (0.02, 0.3) and 0.0 <= chosen["objective"] <= 1.0
     assert YoloSeg.from_checkpoint(tmp_path / "tuned.pt").post.min_score == chosen["min_score"]
+    import torch
+
+    threads = torch.get_num_threads()
     pred = seg.predict(np.zeros((120, 160, 3), np.uint8))
     assert all(p.mask.shape == (120, 160) for p in pred)
+    assert torch.get_num_threads() == threads  # ultralytics would pin cpu_count - 1
     meta = json.loads((tmp_path / "yrun" / "cablesort_meta.json").read_text())
     assert meta["seed_range"] == [3, 11]
     # --init: a new run starts from those weights (not from random ones)

@@ -140,6 +140,9 @@ class YoloSeg:
         """Instances of an (H, W, 3) uint8 RGB image of any size."""
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise SpecError("image", f"expected (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+        import torch
+
+        threads = torch.get_num_threads()
         res = self.model.predict(
             np.ascontiguousarray(rgb[..., ::-1]),  # ultralytics takes BGR arrays
             imgsz=self.imgsz,
@@ -148,6 +151,9 @@ class YoloSeg:
             device="cpu",
             verbose=False,
         )[0]
+        # ultralytics' first predict pins torch to cpu_count - 1 threads (1 on 2 cores); give
+        # back the caller's setting so YOLO runs on the same threads as the other models
+        torch.set_num_threads(threads)
         if res.masks is None:
             return []
         masks = res.masks.data.cpu().numpy() > 0.5
