@@ -18,11 +18,11 @@ from typing import Any
 from cablesort.io import read_rgb
 from cablesort.perception.fastseg import FastSeg, instances_from_outputs
 from cablesort.perception.instance import instances_from_coco
-from cablesort.perception.metrics import aggregate, score_image
+from cablesort.perception.metrics import SegScores, aggregate, score_image
 from cablesort.perception.segmenter import PostFilterCfg
 from cablesort.perception.train import split_holdout
 
-__all__ = ["DEFAULT_GRID", "tune_fastseg"]
+__all__ = ["DEFAULT_GRID", "objective", "tune_fastseg"]
 
 DEFAULT_GRID: dict[str, tuple[float, ...]] = {
     "fg_threshold": (0.4, 0.5),
@@ -35,6 +35,12 @@ DEFAULT_GRID: dict[str, tuple[float, ...]] = {
     "split_junctions": (0.0, 1.0),
     "split_rejoin": (0.0, 0.5, 0.8),
 }
+
+
+def objective(s: SegScores) -> float:
+    """The tuning objective: mean of InstmIoU, SemIoU and F1 (InstmIoU alone ignores false
+    positives, which the planner cannot)."""
+    return (s.inst_miou + s.sem_iou + s.f1) / 3
 
 
 def tune_fastseg(
@@ -101,9 +107,6 @@ def tune_fastseg(
         "split_junctions": float(c.post.split_junctions),
         "split_rejoin": c.split_rejoin,
     }
-
-    def objective(a) -> float:
-        return (a.inst_miou + a.sem_iou + a.f1) / 3
 
     a = score(cur)
     best = {**cur, "inst_miou": a.inst_miou, "sem_iou": a.sem_iou, "f1": a.f1, "obj": objective(a)}

@@ -264,9 +264,9 @@ def tune_yolo(
 ) -> dict[str, Any]:
     """Choose YOLO's confidence threshold on the last ``val_frac`` of a *training* folder.
 
-    Scored like :func:`~cablesort.perception.tune.tune_fastseg` (mean of InstmIoU, SemIoU and
-    F1). Writes a copy of the checkpoint that carries the threshold (``YoloSeg.from_checkpoint``
-    applies it); returns the threshold with its hold-out scores.
+    Scored by :func:`~cablesort.perception.tune.objective`, as fastseg's tune (mean of
+    InstmIoU, SemIoU and F1). Writes a copy of the checkpoint that carries the threshold
+    (``YoloSeg.from_checkpoint`` applies it); returns the threshold with its hold-out scores.
 
     Raises:
         SpecError: a CableSort folder of validation/benchmark seeds (>= 9000).
@@ -276,6 +276,7 @@ def tune_yolo(
     from cablesort.io import read_rgb
     from cablesort.perception.metrics import aggregate, score_image
     from cablesort.perception.train import split_holdout
+    from cablesort.perception.tune import objective
 
     hold = split_holdout(data, val_frac)[1][:limit]
     seg = YoloSeg.from_checkpoint(checkpoint)
@@ -286,7 +287,7 @@ def tune_yolo(
     rows = []
     for t in grid:  # a kept mask depends only on higher-scored ones: filtering later is exact
         s = aggregate([score_image([p.mask for p in pr if p.score >= t], g) for pr, g in cache])
-        obj = (s.inst_miou + s.sem_iou + s.f1) / 3
+        obj = objective(s)
         rows.append(
             {
                 "min_score": t,
