@@ -7,7 +7,7 @@ import pytest
 
 from cablesort.errors import SpecError
 from cablesort.perception import Instance
-from cablesort.perception.metrics import aggregate, ideal_grouping, score_image
+from cablesort.perception.metrics import aggregate, ideal_grouping, matches_at, score_image
 from cablesort.perception.segmenter import PostFilterCfg, get_segmenter, min_area_px, postfilter
 
 
@@ -54,6 +54,36 @@ def test_empty():
     assert (s.sem_iou, s.inst_miou, s.f1) == (0.0, 0.0, 0.0)
     s = aggregate([score_image([A], [])])
     assert s.sem_iou == 0.0 and s.precision == 0.0
+
+
+def strip(a: int, b: int) -> np.ndarray:
+    """Pixels [a, b) of a 1 x 200 image."""
+    m = np.zeros((1, 200), bool)
+    m[0, a:b] = True
+    return m
+
+
+def test_f1_matches_at_the_threshold_not_through_the_max_iou_matching():
+    # the issue's matrix: max total IoU pairs (0,1) and (1,0), both below 0.5; one pair >= 0.5
+    assert matches_at(np.array([[0.504, 0.33], [0.33, 0.0]])) == 1
+    assert matches_at(np.array([[0.6, 0.7], [0.9, 0.0]])) == 2
+    assert matches_at(np.zeros((0, 3))) == 0
+    # the same situation in masks: g0 = [0,100), g1 = [100,200); p0 = [0,190) has IoU 100/190
+    # with g0 and 90/200 with g1; p1 = [0,33) has IoU 0.33 with g0 and none with g1
+    g, p = [strip(0, 100), strip(100, 200)], [strip(0, 190), strip(0, 33)]
+    s = score_image(p, g)
+    assert s.tp == 1  # p0 with g0 (IoU 0.526)
+    assert s.matched_ious == pytest.approx([0.33, 0.45])  # InstmIoU keeps the max-IoU pairs
+
+
+def test_metrics_pool_over_several_images():
+    g, p = [strip(0, 100), strip(100, 200)], [strip(0, 190), strip(0, 33)]
+    s = aggregate([score_image([A, B], [A, B]), score_image(p, g)])
+    assert s.n_images == 2
+    assert s.sem_iou == pytest.approx((1.0 + 190 / 200) / 2)  # mean over images
+    assert s.inst_miou == pytest.approx((1.0 + 1.0 + 0.33 + 0.45) / 4)  # pooled over instances
+    assert s.precision == pytest.approx(3 / 4) and s.recall == pytest.approx(3 / 4)
+    assert s.f1 == pytest.approx(3 / 4)
 
 
 def test_ideal_grouping_separates_grouping_from_foreground_errors():

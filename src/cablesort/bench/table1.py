@@ -31,7 +31,9 @@ __all__ = [
     "PAPER_TABLE1",
     "true_cable",
     "prepare_scene",
+    "robot_world",
     "run_trial",
+    "summarize_table1",
     "bench_table1",
     "format_table1",
 ]
@@ -41,6 +43,10 @@ PAPER_TABLE1 = {
     "eagle_claw": {"grasp": 0.82, "lift": 0.74, "move": 0.68, "slip_disturb": 0.26},
 }
 FLAGS = ("grasp", "lift", "move", "slip_disturb")
+LIFT = 0.10  # m, commanded lift
+MOVE = 0.10  # m, commanded lateral move (+y)
+SLIP_MAX = 0.010  # m a held point may slide along the cable
+DISTURB_MAX = 0.020  # m another cable may move
 
 
 def settle_and_capture(scene: Any) -> tuple[np.ndarray, np.ndarray, tuple]:
@@ -117,6 +123,23 @@ def prepare_scene(seed: int, segmenter: Any = None) -> dict[str, Any]:
     }
 
 
+def robot_world(prep: dict[str, Any], robot: Any) -> Any:
+    """A :class:`~cablesort.sim.world.World` with the robot, holding the settled pile of
+    :func:`prepare_scene` (the cable dofs come first in both models)."""
+    from cablesort.sim.world import World
+
+    w = World(prep["scene"], robot=robot)
+    qpos, qvel, plastic = prep["state"]
+    nq_c = int(w.model.jnt_qposadr[w.model.joint("left_shoulder_pan").id])
+    nv_c = int(w.model.jnt_dofadr[w.model.joint("left_shoulder_pan").id])
+    w.data.qpos[:nq_c] = qpos[:nq_c]
+    w.data.qvel[:nv_c] = qvel[:nv_c]
+    if plastic is not None:
+        w.data.plastic[:] = plastic
+    mujoco.mj_forward(w.model, w.data)
+    return w
+
+
 def run_trial(
     seed: int,
     pad: str,
@@ -136,15 +159,16 @@ def run_trial(
         arc_position,
         finger_contacts,
         held_above_table,
+        held_points,
         holding,
         other_displacement,
+        travelled,
     )
     from cablesort.control.ik import Unreachable
     from cablesort.control.motion import DualArm
     from cablesort.errors import SimulationUnstable
     from cablesort.sim.gripper import GripperCfg
     from cablesort.sim.robot import RobotCfg
-    from cablesort.sim.world import World
 
     rec: dict[str, Any] = {"seed": seed, "pad": pad, **{f: False for f in FLAGS}}
     prep = prepared or prepare_scene(seed)
@@ -155,16 +179,7 @@ def run_trial(
         return {**rec, "failure": "target_not_a_cable"}
     robot = RobotCfg(gripper=GripperCfg(pad=pad))
     try:
-        w = World(prep["scene"], robot=robot)
-        qpos, qvel, plastic = prep["state"]
-        # the cable dofs come first in both models: copy the settled pile
-        nq_c = int(w.model.jnt_qposadr[w.model.joint("left_shoulder_pan").id])
-        nv_c = int(w.model.jnt_dofadr[w.model.joint("left_shoulder_pan").id])
-        w.data.qpos[:nq_c] = qpos[:nq_c]
-        w.data.qvel[:nv_c] = qvel[:nv_c]
-        if plastic is not None:
-            w.data.plastic[:] = plastic
-        mujoco.mj_forward(w.model, w.data)
+        w = robot_world(prep, robot)
         arms = DualArm(w, robot, seed=seed)
         order = np.argsort(plan.xyz[:, 0])  # the left arm takes the point with smaller x
         pts = {"left": plan.xyz[order[0]], "right": plan.xyz[order[1]]}
@@ -180,19 +195,40 @@ def run_trial(
         rec["grasp"] = holding(w, target)
         verts = w.cable_vertices(target)
         s0 = {a: arc_position(verts, w.data.site(f"{a}_tcp").xpos) for a in pts}
-        arms.lift(0.10)
+        held0 = held_points(w, target, s0)  # the cable's points in the jaws
+        up, side = np.array([0.0, 0.0, LIFT]), np.array([0.0, MOVE, 0.0])
+        arms.lift(LIFT)
         shot("lift", w)
-        rec["lift"] = rec["grasp"] and holding(w, target) and held_above_table(w, target, radius)
-        arms.move({a: np.array([0.0, 0.10, 0.0]) for a in pts})
+        held1 = held_points(w, target, s0)
+        rec["rise_mm"] = {a: round(1000 * float(held1[a][2] - held0[a][2]), 1) for a in pts}
+        rec["lift"] = (
+            rec["grasp"]
+            and holding(w, target)
+            and held_above_table(w, target, radius)
+            and travelled(held0, held1, up)
+        )
+        arms.move({a: side for a in pts})
         shot("move", w)
-        rec["move"] = rec["lift"] and holding(w, target) and held_above_table(w, target, radius)
-        verts = w.cable_vertices(target)
-        slip = max(abs(arc_position(verts, w.data.site(f"{a}_tcp").xpos) - s0[a]) for a in pts)
+        held2 = held_points(w, target, s0)
+        rec["moved_mm"] = {a: round(1000 * float(held2[a][1] - held1[a][1]), 1) for a in pts}
+        rec["move"] = (
+            rec["lift"]
+            and holding(w, target)
+            and held_above_table(w, target, radius)
+            and travelled(held1, held2, side)
+        )
         after = [w.cable_vertices(i) for i in range(w.n_cables)]
         disturb = other_displacement(before, after, target)
-        rec["slip_mm"] = round(1000 * slip, 2)
         rec["disturb_mm"] = round(1000 * disturb, 2)
-        rec["slip_disturb"] = bool(slip > 0.010 or disturb > 0.020)
+        if rec["grasp"]:  # slip and disturbance are counted over trials that held the cable
+            verts = w.cable_vertices(target)
+            tcp = {a: w.data.site(f"{a}_tcp").xpos for a in pts}
+            slip = max(abs(arc_position(verts, tcp[a]) - s0[a]) for a in pts)
+            rec["slip_mm"] = round(1000 * slip, 2)
+            rec["slip_disturb"] = bool(slip > SLIP_MAX or disturb > DISTURB_MAX)
+        else:
+            rec["slip_mm"] = None
+            rec["slip_disturb"] = None
         rec["sim_time"] = round(w.time, 3)
         rec["failure"] = (
             None
@@ -306,22 +342,32 @@ def bench_table1(
                             ]
                         )
     bar.close()
+    summary = summarize_table1([done[(s, p)] for s in seeds for p in pads if (s, p) in done], pads)
+    summary["hardware"] = f"{platform.machine()} CPU"
+    summary["masks"] = masks
+    atomic_write_json(root / f"{stem}.summary.json", summary, indent=1)
+    return summary
+
+
+def summarize_table1(rows: list[dict[str, Any]], pads: tuple[str, ...]) -> dict[str, Any]:
+    """Rates per pad with 95 % Wilson intervals. grasp, lift and move are over all trials;
+    slip_disturb over the trials that held the cable (``n_held``): a cable never held cannot
+    slip. Also the count of each outcome (``ok`` or the failed stage)."""
     summary: dict[str, Any] = {}
     for pad in pads:
-        rs = [done[(s, pad)] for s in seeds if (s, pad) in done]
-        summary[pad] = {k: round(sum(bool(r[k]) for r in rs) / len(rs), 4) for k in FLAGS}
-        summary[pad]["n"] = len(rs)
-        summary[pad]["ci95"] = {
-            k: [round(v, 3) for v in wilson(sum(bool(r[k]) for r in rs), len(rs))] for k in FLAGS
-        }
+        rs = [r for r in rows if r["pad"] == pad]
+        held = [r for r in rs if r["grasp"]]
+        summary[pad] = {"n": len(rs), "n_held": len(held), "ci95": {}}
+        for k in FLAGS:
+            pool = held if k == "slip_disturb" else rs
+            hits = sum(bool(r[k]) for r in pool)
+            summary[pad][k] = round(hits / len(pool), 4) if pool else None
+            summary[pad]["ci95"][k] = [round(v, 3) for v in wilson(hits, len(pool))]
         fails: dict[str, int] = {}
         for r in rs:
             key = (r.get("failure") or "ok").split(":")[0]
             fails[key] = fails.get(key, 0) + 1
         summary[pad]["outcomes"] = fails
-    summary["hardware"] = f"{platform.machine()} CPU"
-    summary["masks"] = masks
-    atomic_write_json(root / f"{stem}.summary.json", summary, indent=1)
     return summary
 
 
@@ -336,11 +382,15 @@ def format_table1(summary: dict[str, Any]) -> str:
             continue
         s = summary[pad]
         cells = "".join(
-            f"{PAPER_TABLE1[pad][k]:>8.2f} | {s[k]:.2f} "
-            f"[{s['ci95'][k][0]:.2f},{s['ci95'][k][1]:.2f}]"
+            f"{PAPER_TABLE1[pad][k]:>8.2f} | "
+            + (
+                f"{s[k]:.2f} [{s['ci95'][k][0]:.2f},{s['ci95'][k][1]:.2f}]"
+                if s[k] is not None
+                else f"{'-':>16}"
+            )
             for k in FLAGS
         )
-        lines.append(f"{pad:<11}{cells}   n={s['n']}")
+        lines.append(f"{pad:<11}{cells}   n={s['n']} (slip/disturb over n_held={s['n_held']})")
     for pad in ("flat", "eagle_claw"):
         if pad in summary:
             lines.append(f"  {pad} outcomes: {summary[pad]['outcomes']}")

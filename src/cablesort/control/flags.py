@@ -1,4 +1,9 @@
-"""Stage flags read from the physics (DESIGN §6), never from the controller's belief."""
+"""Stage flags read from the physics, never from the controller's belief.
+
+Every flag here reads the simulated state (contacts, cable vertices); none reads a command or a
+target. ``travelled`` is how far the *cable* moved where it is held, so an arm that stalled short
+of its target does not count as having lifted or moved the cable.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +13,20 @@ import numpy as np
 from cablesort.sim.robot import ARMS
 from cablesort.sim.world import World
 
-__all__ = ["finger_contacts", "holding", "held_above_table", "arc_position", "other_displacement"]
+__all__ = [
+    "TRAVEL_TOL",
+    "finger_contacts",
+    "holding",
+    "held_above_table",
+    "arc_position",
+    "point_at_arc",
+    "held_points",
+    "travelled",
+    "other_displacement",
+]
+
+TRAVEL_TOL = 0.01
+"""How far (m) a held cable point may fall short of a commanded lift or move (10 % of 10 cm)."""
 
 
 def _finger_geoms(model: mujoco.MjModel, arm: str, finger: str) -> set[int]:
@@ -61,6 +79,38 @@ def arc_position(verts: np.ndarray, point: np.ndarray) -> float:
     proj = verts[:-1] + t[:, None] * seg
     k = int(np.argmin(np.linalg.norm(proj - point, axis=1)))
     return float(np.r_[0.0, np.cumsum(L)][k] + t[k] * L[k])
+
+
+def point_at_arc(verts: np.ndarray, s: float) -> np.ndarray:
+    """(3,) point of a polyline ``verts`` (N, 3) at arc length ``s`` (m; clipped to its ends)."""
+    L = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(verts, axis=0), axis=1))]
+    return np.array([np.interp(s, L, verts[:, k]) for k in range(verts.shape[1])])
+
+
+def held_points(world: World, cable: int, arcs: dict[str, float]) -> dict[str, np.ndarray]:
+    """Where the cable's material points at arc lengths ``arcs`` (m, per arm) are now (m)."""
+    v = world.cable_vertices(cable)
+    return {a: point_at_arc(v, s) for a, s in arcs.items()}
+
+
+def travelled(
+    before: dict[str, np.ndarray],
+    after: dict[str, np.ndarray],
+    delta: np.ndarray,
+    tol: float = TRAVEL_TOL,
+) -> bool:
+    """Did every held cable point move at least ``|delta| - tol`` (m) along ``delta``?
+
+    Args:
+        before: Per arm, the held point (3,) before the motion.
+        after: The same points after it.
+        delta: (3,) commanded displacement, m.
+        tol: Allowed shortfall, m.
+    """
+    d = np.asarray(delta, float)
+    n = float(np.linalg.norm(d))
+    u = d / n
+    return all(float((after[a] - before[a]) @ u) >= n - tol for a in before)
 
 
 def other_displacement(before: list[np.ndarray], after: list[np.ndarray], target: int) -> float:

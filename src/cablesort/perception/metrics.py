@@ -5,6 +5,10 @@
 - InstmIoU: predicted and true instances matched one-to-one by mask IoU (Hungarian); the mean
   IoU over all true instances, an unmatched true instance counting 0.
 - F1: detection F1 with one-to-one matches at IoU >= 0.5 (the paper does not define its F1).
+  The matches are a maximum one-to-one matching on the thresholded IoU matrix
+  (:func:`matches_at`), not InstmIoU's matching thresholded afterwards: the matching that
+  maximises total IoU can pair every prediction with a mask it overlaps below 0.5 while another
+  pairing has a match above it.
 
 Diagnostic (not in the paper): :func:`ideal_grouping` splits a model's errors into foreground
 errors and grouping errors: the InstmIoU its predicted foreground would reach with a perfect
@@ -20,6 +24,7 @@ from scipy.optimize import linear_sum_assignment
 
 __all__ = [
     "iou_matrix",
+    "matches_at",
     "ImageScore",
     "score_image",
     "SegScores",
@@ -37,6 +42,23 @@ def iou_matrix(pred: list[np.ndarray], gt: list[np.ndarray]) -> np.ndarray:
     inter = P @ G.T
     union = P.sum(1)[:, None] + G.sum(1)[None, :] - inter
     return inter / np.maximum(union, 1.0)
+
+
+def matches_at(iou: np.ndarray, thr: float = 0.5) -> int:
+    """Most one-to-one pairs with IoU >= ``thr`` (maximum bipartite matching).
+
+    Args:
+        iou: (n_pred, n_gt) mask IoUs.
+        thr: IoU a pair needs to count.
+
+    Returns:
+        The number of true positives.
+    """
+    if not iou.size:
+        return 0
+    ok = (iou >= thr).astype(np.float64)
+    r, c = linear_sum_assignment(-ok)
+    return int(ok[r, c].sum())
 
 
 @dataclass(frozen=True)
@@ -62,13 +84,11 @@ def score_image(pred: list[np.ndarray], gt: list[np.ndarray], thr: float = 0.5) 
         sem = float(np.logical_and(pu, gu).sum() / max(np.logical_or(pu, gu).sum(), 1))
     M = iou_matrix(pred, gt)
     ious = [0.0] * len(gt)
-    tp = 0
     if M.size:
         r, c = linear_sum_assignment(-M)
         for i, j in zip(r, c, strict=True):
             ious[j] = float(M[i, j])
-            tp += int(M[i, j] >= thr)
-    return ImageScore(sem, ious, tp, len(pred), len(gt))
+    return ImageScore(sem, ious, matches_at(M, thr), len(pred), len(gt))
 
 
 @dataclass(frozen=True)
