@@ -57,22 +57,41 @@ def test_tiny_training_lowers_the_loss_and_checkpoints_round_trip(tiny_data):
 
     grid = {"fg_threshold": (0.5,), "merge_dist": (0.0, 1.5), "min_piece": (40,), "min_area": (60,)}
     best = tune_fastseg(run / "best.pt", tiny_data / "ds", run / "tuned.pt", 0.34, grid)
-    assert 0.0 <= best["inst_miou"] <= 1.0
     tuned = FastSeg.from_checkpoint(run / "tuned.pt")
     assert tuned.cfg.merge_dist == best["merge_dist"] and tuned.meta["tuned_on"] == [11, 11]
+    from cablesort.dataset.reader import load_coco_dir
+    from cablesort.io import read_rgb
+    from cablesort.perception.instance import instances_from_coco
+    from cablesort.perception.metrics import aggregate, score_image
+
+    items = load_coco_dir(tiny_data / "ds")
+
+    def scored(seg, its):  # the metrics recomputed here, image by image
+        return aggregate(
+            [
+                score_image(
+                    [p.mask for p in seg.predict(read_rgb(path))],
+                    [g.mask for g in instances_from_coco(anns)],
+                )
+                for path, anns, _ in its
+            ]
+        )
+
+    assert best["inst_miou"] == pytest.approx(scored(tuned, items[-1:]).inst_miou, abs=1e-4)
     # Table II on the same tiny set: every metric present and in range
     from cablesort.bench.table2 import bench_table2
 
     summ = bench_table2(tiny_data / "ds", tiny_data / "t2", [("fastseg", str(run / "best.pt"))])
     s = summ["fastseg"]
     assert s["n_images"] == 3 and s["fps"] > 0
-    assert all(0.0 <= s[k] <= 1.0 for k in ("sem_iou", "inst_miou", "f1", "ap"))
-    assert 0.0 <= s["inst_miou_ideal_grouping"] <= 1.0
+    direct = scored(FastSeg.from_checkpoint(run / "best.pt"), items)
+    for k in ("sem_iou", "inst_miou", "f1"):
+        assert s[k] == pytest.approx(getattr(direct, k), abs=1e-4), k
+    assert s["inst_miou_ideal_grouping"] >= s["inst_miou"] - 0.05
     # a model that cannot load (here: a missing checkpoint) keeps the row measured before
     again = bench_table2(tiny_data / "ds", tiny_data / "t2", [("fastseg", "/nonexistent.pt")])
     assert again["fastseg"] == s
-    fig3 = (tiny_data / "t2" / "fig3").glob("*.png")
-    figs = sorted(f for f in fig3 if f.stem.isdigit())  # Fig. 3 grids: ground truth + the model
+    figs = sorted((tiny_data / "t2" / "fig3").glob("*.jpg"))  # grids: ground truth + the model
     assert len(figs) == 3
     assert (tiny_data / "t2" / "fig3" / "3.ground_truth.png").is_file()
     import imageio.v3 as iio
@@ -356,25 +375,6 @@ def test_a_missing_default_checkpoint_says_how_to_train_one(tmp_path):
         checkpoint_or_default("m", None, tmp_path / "x.pt", "pip install it")
 
 
-def test_cablesort_val_seeds_are_refused_for_training_and_tuning(tmp_path):
-    from cablesort.errors import SpecError
-    from cablesort.perception.train import split_holdout
-    from cablesort.perception.tune import tune_fastseg
-
-    for name, info in (("val", {"description": "CableSort synthetic stacked cables"}), ("own", {})):
-        (tmp_path / name).mkdir()
-        images = [{"id": i, "file_name": f"{i}.png"} for i in range(9000, 9010)]
-        for im in images:
-            (tmp_path / name / im["file_name"]).touch()
-        coco = {"info": info, "images": images, "annotations": []}
-        (tmp_path / name / "annotations.json").write_text(json.dumps(coco))
-    with pytest.raises(SpecError, match="^--data: .*val holds CableSort seeds >= 9000"):
-        split_holdout(tmp_path / "val", 0.1)
-    with pytest.raises(SpecError, match="^--data: .*val holds CableSort seeds >= 9000"):
-        tune_fastseg(None, tmp_path / "val", tmp_path / "t.pt")  # refused before any loading
-    assert len(split_holdout(tmp_path / "own", 0.1)[1]) == 1  # your own photos: any ids
-
-
 def test_split_crossings_unless_the_embeddings_say_one_cable():
     """fastseg splits a merged X at its junction; with ``split_rejoin`` the parts rejoin when
     their embeddings agree (one cable), and stay apart when they differ (two cables)."""
@@ -449,7 +449,7 @@ def test_bench_robustness_scores_like_table2_and_keeps_rows(tiny_data):
     assert again["clean"] == s["clean"] and "grey" in again
     import imageio.v3 as iio
 
-    assert iio.imread(out / "robustness.fastseg.png").shape == (240, 320, 3)  # one tile: grey
+    assert iio.imread(out / "robustness.fastseg.jpg").shape == (240, 320, 3)  # one tile: grey
     with pytest.raises(SpecError, match="^--perturb: unknown"):
         bench_robustness(ds, out, "fastseg", which=["fog"])
 

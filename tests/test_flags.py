@@ -1,4 +1,4 @@
-"""Stage flags: known answers for the geometry, and each physical flag seen False where it must be."""
+"""Stage flags: known answers for the geometry; each physical flag seen False where it must be."""
 
 from __future__ import annotations
 

@@ -130,8 +130,15 @@ def test_least_covered_when_every_cable_is_under_another(calib):
     img[b_vis] = (50, 200, 50)
     st = analyze(img, [a_vis, b_vis])
     assert sorted(g.n_covering for g in st.graphs) == [1, 1]
-    plan = plan_grasp(st, calib, GraspCfg(d_min=0.08))
-    assert plan.target_reason == "least_covered" or not plan.ok
+    cfg = GraspCfg(d_min=0.08)
+    plan = plan_grasp(st, calib, cfg)
+    assert plan.ok and plan.target_reason == "least_covered"
+    mask = (a_vis, b_vis)[plan.target]
+    for (u, v), p in zip(plan.uv, plan.xyz, strict=True):
+        assert mask[int(round(v)), int(round(u))]  # both points on the chosen cable
+        for site in st.sites:  # and away from both crossings
+            q = calib.lift(site.uv[None], plan.radius)[0]
+            assert np.linalg.norm(p[:2] - q[:2]) >= cfg.crossing_margin
 
 
 def test_plan_command_writes_plan_and_overlay(tmp_path, samples):
@@ -167,11 +174,110 @@ def test_structure_bench_on_a_tiny_dataset(tmp_path):
     write_dataset(tmp_path / "ds", [3, 5], progress=False)
     s = bench_structure(tmp_path / "ds", tmp_path / "out")["gt"]
     assert s["n"] == 2 and s["n_errors"] == 0
-    for k in ("crossing_precision", "crossing_recall", "over_under_acc", "grasp_valid"):
-        assert 0.0 <= s[k] <= 1.0
     assert s["ms_per_image"] > 0
-    lines = (tmp_path / "out" / "structure.gt.jsonl").read_text().splitlines()
-    assert len(lines) == 2
+    rows = [
+        json.loads(x) for x in (tmp_path / "out" / "structure.gt.jsonl").read_text().splitlines()
+    ]
+    assert [r["seed"] for r in rows] == [3, 5]
+    tp = sum(r["n_matched"] for r in rows)  # the summary is pooled from the rows
+    assert s["crossing_precision"] == round(tp / sum(r["n_pred_crossings"] for r in rows), 4)
+    assert s["crossing_recall"] == round(tp / sum(r["n_gt_crossings"] for r in rows), 4)
+    assert s["over_under_acc"] == round(sum(r["n_over_under_ok"] for r in rows) / tp, 4)
+    assert s["grasp_valid"] == sum(r["grasp_valid"] for r in rows) / 2
+    assert sum(s["grasp_outcomes"].values()) == 2
     # another mask source adds its row and keeps this one
     again = bench_structure(tmp_path / "ds", tmp_path / "out", masks="classical", limit=1)
     assert set(again) == {"gt", "classical"} and again["gt"] == s
+
+
+def _two_cable_truth(cam):
+    """A hand-made ground truth: cable 0 along x (40 cm, 8 mm) on the table, cable 1 along y
+    (30 cm, 8 mm) lying over it at the origin; their masks as the camera sees them."""
+    n0, n1 = 81, 61
+    x0 = np.c_[np.linspace(-0.2, 0.2, n0), np.zeros(n0), np.full(n0, 0.004)]
+    x1 = np.c_[np.zeros(n1), np.linspace(-0.15, 0.15, n1), np.full(n1, 0.012)]
+    z = np.zeros((H, W), np.uint8)
+    masks = {}
+    for i, xyz in enumerate((x0, x1)):
+        uv, _ = cam.project(xyz)
+        m = z.copy()
+        cv2.polylines(m, [np.round(uv).astype(np.int32)], False, 1, 7)
+        masks[i] = m.astype(bool)
+    masks[0] &= ~masks[1]  # cable 1 is on top
+    uv_x, _ = cam.project(np.array([[0.0, 0.0, 0.012]]))
+    gt = {
+        "spacing": 0.005,
+        "T_world_cam": cam.T_world_cam.tolist(),
+        "cables": [
+            {"index": 0, "length": 0.4, "diameter": 0.008, "centerline_xyz": x0.tolist()},
+            {"index": 1, "length": 0.3, "diameter": 0.008, "centerline_xyz": x1.tolist()},
+        ],
+        "crossings": [
+            {
+                "uv": uv_x[0].tolist(),
+                "over": 1,
+                "under": 0,
+                "s_over": 0.15,
+                "s_under": 0.2,
+                "xyz": [0.0, 0.0, 0.012],
+            }
+        ],
+    }
+    return gt, masks
+
+
+def _plan_at(cam, xs_ys, z=0.004):
+    from cablesort.grasp import GraspPlan
+
+    xyz = np.array([[x, y, z] for x, y in xs_ys])
+    uv, _ = cam.project(xyz)
+    return GraspPlan(True, "ok", 0, "uncovered", uv, xyz, np.tile([1.0, 0, 0], (2, 1)))
+
+
+@pytest.mark.parametrize(
+    "points, why",
+    [
+        ([(-0.15, 0.0), (-0.06, 0.0)], "ok"),
+        ([(-0.10, 0.0), (0.10, 0.0)], "covered_between"),  # the crossing lies between them
+        ([(-0.19, 0.0), (-0.06, 0.0)], "near_end"),  # 1 cm from the free end
+        ([(-0.15, 0.0), (-0.02, 0.0)], "near_crossing"),  # 2 cm from the crossing
+        ([(-0.15, 0.0), (0.0, 0.0)], "covered_at_point"),  # under cable 1
+        ([(-0.15, 0.0), (-0.06, 0.03)], "off_target_mask"),  # 3 cm beside the cable
+    ],
+)
+def test_structure_bench_grasp_check_known_answers(points, why):
+    from cablesort.bench.structure import _check_grasp
+
+    eye = np.array([0.0, 0.0, 0.6])
+    cam = CameraSpec(width=W, height=H, fovy=50, pos=eye, R=look_at(eye, np.zeros(3), 0.0))
+    gt, masks = _two_cable_truth(cam)
+    if why == "covered_at_point":
+        masks[0] = masks[0] | masks[1]  # the mask test passes, the 3D test must not
+    ok, got, errs, errs_xy, angs = _check_grasp(_plan_at(cam, points), 0, gt, masks, GraspCfg())
+    assert (ok, got) == (why == "ok", why)
+    if why == "ok":
+        np.testing.assert_allclose(errs, [0.0, 0.0], atol=1e-6)  # on the axis exactly
+        np.testing.assert_allclose(angs, [0.0, 0.0], atol=0.01)  # degrees
+
+
+def test_structure_bench_matches_crossings_and_scores_over_under():
+    from cablesort.bench.structure import evaluate_image
+
+    eye = np.array([0.0, 0.0, 0.6])
+    cam = CameraSpec(width=W, height=H, fovy=50, pos=eye, R=look_at(eye, np.zeros(3), 0.0))
+    cal = Calibration(cam.K, cam.T_world_cam, 0.0)
+    gt, masks = _two_cable_truth(cam)
+    img = np.full((H, W, 3), 90, np.uint8)
+    img[masks[0]] = (40, 60, 220)
+    img[masks[1]] = (220, 40, 40)
+    pred = [masks[1], masks[0]]  # the prediction lists the cables in the other order
+    r = evaluate_image(img, pred, gt, masks, cal)
+    assert (r["n_gt_crossings"], r["n_pred_crossings"], r["n_matched"]) == (1, 1, 1)
+    assert r["n_over_under_ok"] == 1
+    assert r["grasp_valid"] and r["target"] == 1  # nothing lies on cable 1
+    flipped = {**gt, "crossings": [{**gt["crossings"][0], "over": 0, "under": 1}]}
+    masks_f = {0: masks[0] | masks[1], 1: masks[1] & ~masks[0]}  # cable 0 visible on top
+    r = evaluate_image(img, pred, flipped, masks_f, cal)
+    assert r["n_matched"] == 1 and r["n_over_under_ok"] == 0  # the image says the opposite
+    far = {**gt, "crossings": [{**gt["crossings"][0], "uv": [10.0, 10.0]}]}  # not visible
+    assert evaluate_image(img, pred, far, masks, cal)["n_gt_crossings"] == 0

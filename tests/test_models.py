@@ -120,8 +120,25 @@ def test_yolo_polygons_cover_the_masks_and_a_tiny_run_trains(tiny_ds, tmp_path):
     assert seg.post.min_score == 0.25  # ultralytics' default until tuned
     # tune: the threshold chosen on the hold-out travels in the checkpoint
     chosen = tune_yolo(best, tiny_ds, tmp_path / "tuned.pt", grid=(0.02, 0.3))
-    assert chosen["min_score"] in (0.02, 0.3) and 0.0 <= chosen["objective"] <= 1.0
-    assert YoloSeg.from_checkpoint(tmp_path / "tuned.pt").post.min_score == chosen["min_score"]
+    assert chosen["min_score"] in (0.02, 0.3)
+    tuned = YoloSeg.from_checkpoint(tmp_path / "tuned.pt")
+    assert tuned.post.min_score == chosen["min_score"]
+    from cablesort.dataset.reader import split_holdout
+    from cablesort.io import read_rgb
+    from cablesort.perception.metrics import aggregate, score_image
+    from cablesort.perception.tune import objective
+
+    hold = split_holdout(tiny_ds, 0.1)[1]  # the objective recomputed on the hold-out
+    again = aggregate(
+        [
+            score_image(
+                [p.mask for p in tuned.predict(read_rgb(path))],
+                [g.mask for g in instances_from_coco(anns)],
+            )
+            for path, anns, _ in hold
+        ]
+    )
+    assert chosen["objective"] == pytest.approx(objective(again), abs=1e-3)
     import torch
 
     threads = torch.get_num_threads()

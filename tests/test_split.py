@@ -131,12 +131,13 @@ def test_cable_bending_where_it_crosses_is_still_followed_through(width):
 
 
 def test_a_real_merged_crossing_is_split():
-    """fastseg's mask of two thin cables crossing (training-range seed 2208, before the split):
-    one bends where it crosses, so neither arm's own line passes the other's start. Labels:
-    1 and 2 the true cables, 3 mask pixels of neither."""
+    """fastseg's mask of two thin cables crossing (test seed 16, cables 1 and 3, the split off):
+    the first merge of two thin crossing cables in a scan of test seeds from 0; one of them is
+    also broken twice by an occluder. Labels: 1 and 2 the true cables, 3 mask pixels of
+    neither."""
     from pathlib import Path
 
-    lab = cv2.imread(str(Path(__file__).parent / "data" / "merged_x_seed2208.png"), 0)
+    lab = cv2.imread(str(Path(__file__).parent / "data" / "merged_x_seed16.png"), 0)
     parts = split_at_junctions(lab > 0)
     assert len(parts) == 2
     ious = score_image(parts, [lab == 1, lab == 2]).matched_ious

@@ -260,10 +260,16 @@ def _cmd_bench(a: argparse.Namespace) -> None:
             raise CableSortError("--data: bench robustness needs a dataset folder (val split)")
         model = "fastseg" if a.model == "gt" else a.model
         summary = bench_robustness(
-            a.data, a.out, model, checkpoint=a.checkpoint, limit=a.limit, which=a.perturb
+            a.data,
+            a.out,
+            model,
+            checkpoint=a.checkpoint,
+            limit=a.limit,
+            which=a.perturb,
+            holdout=a.holdout,
         )
         print(format_robustness(summary))
-        print(f"-> {a.out}/robustness.{model}.json")
+        print(f"-> {a.out}/robustness.{model}{'.holdout' if a.holdout else ''}.json")
         return
     if a.which == "table1":
         from cablesort.bench.table1 import bench_table1, format_table1
@@ -496,6 +502,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     b.add_argument(
         "--limit", type=int, default=None, help="structure/table2/robustness: at most N images"
+    )
+    b.add_argument(
+        "--holdout",
+        action="store_true",
+        help="robustness: score the training hold-out of --data (a train folder) instead",
     )
     b.add_argument("--scenes", type=int, default=3, help="sim-speed: scenes per cable count")
     b.add_argument("--steps", type=int, default=500, help="sim-speed: steps per scene")

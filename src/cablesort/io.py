@@ -73,3 +73,14 @@ def write_png(path: Path, rgb: np.ndarray) -> None:
     if not ok:
         raise OutputError(f"{path}: PNG encoding failed")
     atomic_write_bytes(path, buf.tobytes())
+
+
+def write_jpg(path: Path, rgb: np.ndarray, quality: int = 90) -> None:
+    """Atomically write an (H, W, 3) uint8 image as JPEG (figures: a tenth of a PNG's size)."""
+    import cv2
+
+    bgr = np.ascontiguousarray(rgb[..., ::-1])
+    ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise OutputError(f"{path}: JPEG encoding failed")
+    atomic_write_bytes(path, buf.tobytes())

@@ -1,5 +1,5 @@
-"""Benchmarks: speed now; one module per paper table as they land. Seeds start at 10000."""
+"""Benchmarks: one module per paper table, plus speed benches. Seeds: :mod:`cablesort.seeds`."""
 
-BENCH_SEED_START = 10000
+from cablesort.seeds import BENCH_SEED_START
 
 __all__ = ["BENCH_SEED_START"]

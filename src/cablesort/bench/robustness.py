@@ -19,7 +19,7 @@ of :mod:`cablesort.perception.metrics`). The changes (:data:`PERTURBATIONS`):
 Geometric changes are applied to the true masks too (nearest neighbour), so every score
 compares like with like. The rows are written after each change
 (``DIR/robustness.<model>.json``): an interrupted run keeps what it finished, and a run of some
-changes keeps the rows of the others (same model and checkpoint). ``DIR/robustness.<model>.png``
+changes keeps the rows of the others (same model and checkpoint). ``DIR/robustness.<model>.jpg``
 shows the model's masks on the first image under each change run.
 """
 
@@ -35,7 +35,7 @@ import cv2
 import numpy as np
 
 from cablesort.errors import SpecError
-from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb
+from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb, write_jpg
 from cablesort.perception.instance import instances_from_coco
 from cablesort.perception.metrics import aggregate, score_image
 
@@ -129,11 +129,15 @@ def bench_robustness(
     checkpoint: str | None = None,
     limit: int | None = None,
     which: list[str] | None = None,
+    holdout: bool = False,
 ) -> dict[str, Any]:
     """Score one segmenter on every image of ``data`` under each perturbation.
 
     Args:
         data: A dataset folder (the val split for reported numbers).
+        holdout: Score the training hold-out of ``data`` instead (a *training* folder: its last
+            10 %, the images ``train`` validates and ``tune`` tunes on), for design decisions
+            that must not look at validation seeds; writes ``robustness.<model>.holdout.json``.
         model: A registered segmenter name (also ``NAME+split``).
         which: Perturbation names (default: all of :data:`PERTURBATIONS`).
 
@@ -151,12 +155,17 @@ def bench_robustness(
     bad = [w for w in which if w not in PERTURBATIONS]
     if bad:
         raise SpecError("--perturb", f"unknown {bad}; known: {list(PERTURBATIONS)}")
-    items = load_coco_dir(Path(data))[:limit]
+    if holdout:
+        from cablesort.dataset.reader import split_holdout
+
+        items = split_holdout(Path(data), 0.1)[1][:limit]
+    else:
+        items = load_coco_dir(Path(data))[:limit]
     if not items:
         raise SpecError("--data", f"no images in {data}")
     seg = get_segmenter(model, checkpoint)
     root = ensure_writable_dir(out)
-    dest = root / f"robustness.{model}.json"
+    dest = root / f"robustness.{model}{'.holdout' if holdout else ''}.json"
     summary: dict[str, Any] = {}
     if dest.is_file():  # rows of changes run before for this model and checkpoint are kept
         old = json.loads(dest.read_text())
@@ -189,10 +198,9 @@ def bench_robustness(
             row["errors"] = errors[:20]
         summary[name] = row
         atomic_write_json(dest, summary, indent=1)  # after every change: nothing finished is lost
-    from cablesort.io import write_png
     from cablesort.viz import grid
 
-    write_png(root / f"robustness.{model}.png", grid(tiles, cols=4)[::2, ::2])
+    write_jpg(root / f"robustness.{model}.jpg", grid(tiles, cols=4)[::2, ::2])
     return summary
 
 

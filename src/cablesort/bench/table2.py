@@ -5,7 +5,8 @@ pycocotools; FPS of end-to-end ``predict`` (one image at a time, wall clock) on 
 
 For the first ``figures`` images, Fig. 3-style panels (masks, centerlines, crossings, the planned
 grasp points as yellow circles and their tangents in red) are drawn for the ground truth and for
-every model, side by side: ``DIR/fig3/<image id>.png``. A model that fails on an image counts
+every model, side by side: ``DIR/fig3/<image id>.jpg`` (each panel also as
+``DIR/fig3/<image id>.<source>.png``). A model that fails on an image counts
 that image as empty (its error is kept in the summary); a model that cannot load is reported
 and skipped (a row an earlier run measured for it, e.g. from the YOLO venv, is kept).
 """
@@ -161,7 +162,7 @@ def _write_fig3(folder: Path, panels: dict[int, dict[str, np.ndarray]]) -> None:
     (ground truth first), so models benchmarked in separate runs share one figure."""
     import imageio.v3 as iio
 
-    from cablesort.io import write_png
+    from cablesort.io import write_jpg, write_png
     from cablesort.viz import grid
 
     folder.mkdir(exist_ok=True)
@@ -171,7 +172,7 @@ def _write_fig3(folder: Path, panels: dict[int, dict[str, np.ndarray]]) -> None:
         files = sorted(
             folder.glob(f"{img_id}.*.png"), key=lambda f: (".ground_truth." not in f.name, f.name)
         )
-        write_png(folder / f"{img_id}.png", grid([iio.imread(f)[..., :3] for f in files]))
+        write_jpg(folder / f"{img_id}.jpg", grid([iio.imread(f)[..., :3] for f in files]))
 
 
 def _threads() -> int:

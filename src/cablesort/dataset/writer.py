@@ -24,11 +24,10 @@ from typing import Any
 
 from cablesort.errors import SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir, write_png
+from cablesort.seeds import SPLITS
 
 __all__ = ["SPLITS", "DatasetReport", "split_seeds", "write_dataset", "merge_annotations"]
 
-#: Seed ranges of the dataset splits (DESIGN §6): [start, stop).
-SPLITS: dict[str, tuple[int, int]] = {"train": (1000, 9000), "val": (9000, 10000)}
 
 CATEGORIES = [{"id": 1, "name": "cable", "supercategory": "dlo"}]
 

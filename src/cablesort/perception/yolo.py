@@ -76,10 +76,10 @@ def export_yolo_dataset(data: str | Path, out: str | Path, val_frac: float = 0.1
     The last ``val_frac`` of the images are the validation part (the same hold-out as
     ``cablesort train`` uses for the other models). Images are symlinked, not copied.
     """
-    from cablesort.perception.train import load_coco_dir
+    from cablesort.dataset.reader import load_training_dir
 
+    items = load_training_dir(data)
     _need_ultralytics()
-    items = load_coco_dir(data)
     n_val = max(1, int(round(val_frac * len(items))))
     out = Path(out).resolve()
     for i, (path, anns, img_id) in enumerate(items):
@@ -204,10 +204,11 @@ def train_yolo(
             ``epochs // 2`` epochs).
         lr0: Initial learning rate (default: ultralytics' choice, AdamW 0.002 for short runs).
     """
+    from cablesort.dataset.reader import load_training_dir
+
+    items = load_training_dir(data)  # refuses val/benchmark seeds before anything else
     _need_ultralytics()
     from ultralytics import YOLO
-
-    from cablesort.perception.train import load_coco_dir
 
     if init is not None and not Path(init).is_file():
         raise SpecError("--init", f"no such file: {init}")
@@ -219,7 +220,7 @@ def train_yolo(
     run.mkdir(parents=True, exist_ok=True)
     yaml = export_yolo_dataset(data, run / "dataset")
     last = run / "weights" / "last.pt"
-    seeds = sorted(i for *_, i in load_coco_dir(data))
+    seeds = sorted(i for *_, i in items)
     meta = {"data": str(data), "seed_range": [seeds[0], seeds[-1]], "model": model_yaml}
     meta["mask_ratio"] = mask_ratio
     if init is not None:
