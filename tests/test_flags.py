@@ -54,7 +54,7 @@ def test_travelled_needs_the_commanded_distance_within_the_tolerance():
 def grasp_run():
     """Seed 20 (test range), eagle-claw pad: the flags read at each stage of a grasp, with one
     arm stalled (a lift of 2 cm for a command of 10 cm) and then one gripper opened."""
-    from cablesort.bench.table1 import prepare_scene, robot_world
+    from cablesort.pipeline import prepare_scene, robot_world
     from cablesort.control.motion import DualArm
     from cablesort.sim.gripper import GripperCfg
     from cablesort.sim.robot import RobotCfg
@@ -62,8 +62,8 @@ def grasp_run():
     prep = prepare_scene(20)
     robot = RobotCfg(gripper=GripperCfg(pad="eagle_claw"))
     w = robot_world(prep, robot)
-    c, plan = prep["target"], prep["plan"]
-    radius = prep["scene"].cables[c].radius
+    c, plan = prep.target, prep.plan
+    radius = prep.scene.cables[c].radius
     arms = DualArm(w, robot, seed=20)
     order = np.argsort(plan.xyz[:, 0])
     pts = {"left": plan.xyz[order[0]], "right": plan.xyz[order[1]]}

@@ -188,7 +188,8 @@ def test_table1_trial_and_resume(tmp_path):
 def test_table1_from_pixels_plans_on_a_segmenters_masks(tmp_path):
     """``masks=MODEL``: the plan comes from a segmenter's masks of the rendered image, its own
     files; a missing checkpoint fails before any physics."""
-    from cablesort.bench.table1 import bench_table1, true_cable
+    from cablesort.bench.table1 import bench_table1
+    from cablesort.pipeline import true_cable
 
     seg = np.full((4, 6), -1, np.int32)
     seg[:, :2], seg[:, 2:5] = 0, 2

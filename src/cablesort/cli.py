@@ -70,10 +70,10 @@ def _cmd_dataset(a: argparse.Namespace) -> None:
 
 
 def _cmd_plan(a: argparse.Namespace) -> None:
-    from cablesort.grasp import GraspCfg, plan_grasp
+    from cablesort.grasp import GraspCfg
     from cablesort.grasp.inputs import find_calibration, gt_instances
     from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb, write_png
-    from cablesort.structure import analyze
+    from cablesort.pipeline import plan_image
     from cablesort.viz import overlay_plan
 
     rgb = read_rgb(a.image)
@@ -85,8 +85,7 @@ def _cmd_plan(a: argparse.Namespace) -> None:
         inst = get_segmenter(a.model, a.checkpoint).predict(rgb)
     calib = find_calibration(a.image, a.camera)
     out = ensure_writable_dir(a.out)
-    st = analyze(rgb, [i.mask for i in inst])
-    plan = plan_grasp(st, calib, GraspCfg(d_min=a.d_min))
+    st, plan = plan_image(rgb, [i.mask for i in inst], calib, GraspCfg(d_min=a.d_min))
     atomic_write_json(
         out / "plan.json",
         {"image": str(a.image), "plan": plan.to_dict(), "structure": st.to_dict()},

@@ -29,19 +29,19 @@ def run_demo(
     ``plan.png`` (Fig. 3 style: masks, centerlines, crossings, grasp points, tangents),
     ``grasp.png`` / ``lift.png`` / ``move.png`` (camera after each stage), ``demo.json``.
     """
-    from cablesort.bench.table1 import prepare_scene, run_trial
     from cablesort.perception.instance import Instance, label_image
     from cablesort.perception.segmenter import get_segmenter
+    from cablesort.pipeline import TrialCfg, prepare_scene, run_trial
     from cablesort.viz import overlay_instances, overlay_plan
 
     root = ensure_writable_dir(out)
     seg = get_segmenter(model, checkpoint)  # fail before any physics if the model is missing
     prep = prepare_scene(seed, seg)  # settle, render, segment, structure, plan
-    scene, rgb, masks, plan = prep["scene"], prep["rgb"], prep["masks"], prep["plan"]
+    scene, rgb, masks, plan = prep.scene, prep.rgb, prep.masks, prep.plan
     write_png(root / "scene.png", rgb)
     lab = label_image([Instance(m, 1.0) for m in masks], rgb.shape[:2])
     write_png(root / "segmentation.png", overlay_instances(rgb, lab))
-    write_png(root / "plan.png", overlay_plan(rgb, prep["structure"], plan))
+    write_png(root / "plan.png", overlay_plan(rgb, prep.structure, plan))
     rec: dict[str, Any] = {
         "seed": seed,
         "model": model,
@@ -50,7 +50,7 @@ def run_demo(
         "n_instances": len(masks),
         "plan": plan.to_dict(),
     }
-    target = prep["target"]  # the true cable the model's target mask shows
+    target = prep.target  # the true cable the model's target mask shows
     rec["target_cable"] = target
     if target < 0:
         rec["failure"] = f"no_plan:{plan.reason}" if not plan.ok else "target_not_a_cable"
@@ -59,7 +59,7 @@ def run_demo(
         def shot(stage: str, world: Any) -> None:
             write_png(root / f"{stage}.png", world.render_rgb())
 
-        rec["trial"] = run_trial(seed, pad, prep, snapshot=shot)
+        rec["trial"] = run_trial(prep, TrialCfg(pad=pad), snapshot=shot)
         rec["failure"] = rec["trial"]["failure"]
     rec["reached"] = "move" if rec.get("trial", {}).get("move") else rec["failure"] or "nothing"
     atomic_write_json(root / "demo.json", rec, indent=1)

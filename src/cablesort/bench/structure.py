@@ -1,7 +1,7 @@
 """``cablesort bench structure``: crossings, over/under and grasp pairs against ground truth.
 
 Per validation image: the instance masks (``gt``: the dataset's own masks; a segmenter's once
-registered) go through :func:`cablesort.structure.analyze` and :func:`cablesort.grasp.plan_grasp`
+registered) go through :func:`cablesort.pipeline.plan_image` (structure, then the grasp plan)
 and are compared with the dataset's 3D ground truth:
 
 - a ground-truth crossing counts when it is *visible*: inside the image and its pixel shows the
@@ -19,7 +19,7 @@ and are compared with the dataset's 3D ground truth:
   axis, and ``grasp_err_xy_mm`` its horizontal part; the vertical part is the height of the cable
   on the pile, which the guarded descent finds; ``tangent_err_deg``: angle between planned and
   true horizontal tangents (folded to 0..90);
-- ``ms_per_image``: ``analyze`` + ``plan_grasp`` wall time.
+- ``ms_per_image``: ``plan_image`` wall time.
 """
 
 from __future__ import annotations
@@ -35,10 +35,10 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from cablesort.errors import CableSortError, SpecError
-from cablesort.grasp import Calibration, GraspCfg, GraspPlan, plan_grasp
+from cablesort.grasp import Calibration, GraspCfg, GraspPlan
 from cablesort.io import atomic_write_json, ensure_writable_dir
 from cablesort.perception.instance import instances_from_coco
-from cablesort.structure import Structure, analyze
+from cablesort.pipeline import plan_image
 
 __all__ = ["evaluate_image", "bench_structure", "format_structure"]
 
@@ -158,8 +158,7 @@ def evaluate_image(
     """Run structure + planning on one image and score it (see the module docstring)."""
     cfg = cfg or GraspCfg()
     t0 = time.perf_counter()
-    st: Structure = analyze(rgb, pred_masks)
-    plan = plan_grasp(st, calib, cfg)
+    st, plan = plan_image(rgb, pred_masks, calib, cfg)
     ms = 1000 * (time.perf_counter() - t0)
     mapping = _map_instances(pred_masks, gt_masks)
     h, w = rgb.shape[:2]

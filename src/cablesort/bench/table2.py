@@ -58,17 +58,16 @@ def _coco_ap(data: Path, dets: list[dict[str, Any]], img_ids: list[int]) -> floa
 
 def _fig3_panel(rgb: np.ndarray, masks: list[np.ndarray], image: Path, title: str) -> np.ndarray:
     """One Fig. 3 panel: segmentation + structure + grasp plan, titled."""
-    from cablesort.grasp import plan_grasp
     from cablesort.grasp.inputs import find_calibration
-    from cablesort.structure import analyze
+    from cablesort.pipeline import plan_image
     from cablesort.viz import overlay_plan, put_title
 
-    st = analyze(rgb, masks)
     try:
-        plan = plan_grasp(st, find_calibration(image, None))
-        panel = overlay_plan(rgb, st, plan)
+        calib = find_calibration(image, None)
     except CableSortError:  # no calibration beside the image: segmentation + structure only
-        panel = overlay_plan(rgb, st, None)
+        calib = None
+    st, plan = plan_image(rgb, masks, calib)
+    panel = overlay_plan(rgb, st, plan)
     panel = np.ascontiguousarray(panel)
     put_title(panel, title)
     return panel

@@ -1,0 +1,319 @@
+"""The pipeline, one stage after the other: scene → pixels → masks → structure → plan → physics.
+
+One seed through :func:`prepare_scene` then :func:`run_trial`:
+
+1. ``sample_scene(seed)`` draws the scene; :func:`settle_and_capture` settles the pile without
+   the robot and renders the calibrated camera (RGB and the true segmentation);
+2. the masks: a segmenter's prediction on the RGB image (or the true masks: the oracle);
+3. :func:`plan_image`: structure (centerlines, crossings, over/under) and the grasp pair;
+4. :func:`run_trial`: the settled pile is copied into a world with both arms
+   (:func:`robot_world`), which approach, descend, close, lift and move; every flag is read
+   from the physics (:mod:`cablesort.control.flags`).
+
+The demo, the benches and ``cablesort plan`` call these; a bench keeps only what is its own
+(seed lists, result files, summaries).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from cablesort.control.flags import TRAVEL_TOL
+from cablesort.grasp import Calibration, GraspCfg, GraspPlan
+
+__all__ = [
+    "TrialCfg",
+    "PileState",
+    "PreparedScene",
+    "plan_image",
+    "settle_and_capture",
+    "true_cable",
+    "prepare_scene",
+    "robot_world",
+    "run_trial",
+    "STAGES",
+]
+
+STAGES = ("grasp", "lift", "move", "slip_disturb")
+"""The flags of a trial, in order (``slip_disturb`` is None when nothing was held)."""
+
+
+@dataclass(frozen=True)
+class TrialCfg:
+    """One grasp → lift → move trial.
+
+    Attributes:
+        pad: Fingertip pad, ``flat`` or ``eagle_claw``.
+        lift: Commanded lift, m.
+        move: Commanded lateral move (world +y), m.
+        slip_max: A held point may slide this far along the cable (m) before it counts as slip.
+        disturb_max: Another cable may move this far (m) before it counts as disturbed.
+        travel_tol: How far (m) the held cable points may fall short of the lift or move.
+        grasp: Planner settings.
+    """
+
+    pad: str = "eagle_claw"
+    lift: float = 0.10
+    move: float = 0.10
+    slip_max: float = 0.010
+    disturb_max: float = 0.020
+    travel_tol: float = TRAVEL_TOL
+    grasp: GraspCfg = field(default_factory=GraspCfg)
+
+
+@dataclass(frozen=True)
+class PileState:
+    """A settled pile: the cable part of ``qpos`` / ``qvel`` (and the plastic state)."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    plastic: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class PreparedScene:
+    """A settled, rendered and planned scene, before any robot moves.
+
+    Attributes:
+        seed: Scene seed.
+        scene: The :class:`~cablesort.sim.scene.SceneSpec`.
+        state: The settled pile.
+        rgb: (H, W, 3) uint8 camera image.
+        seg: (H, W) int32 true cable index per pixel (-1 background); for flags and metrics only.
+        masks: The (H, W) bool instance masks planned on.
+        structure: :class:`~cablesort.structure.Structure` of those masks.
+        plan: The grasp plan.
+        target: The true cable the planned instance shows (-1: none, or no plan).
+    """
+
+    seed: int
+    scene: Any
+    state: PileState
+    rgb: np.ndarray
+    seg: np.ndarray
+    masks: list[np.ndarray]
+    structure: Any
+    plan: GraspPlan
+    target: int
+
+
+def plan_image(
+    rgb: np.ndarray,
+    masks: list[np.ndarray],
+    calib: Calibration | None,
+    cfg: GraspCfg | None = None,
+) -> tuple[Any, GraspPlan | None]:
+    """Structure of the instance masks of one image, and the grasp pair on it.
+
+    Args:
+        rgb: (H, W, 3) uint8 image (its colours decide over/under).
+        masks: (H, W) bool instance masks.
+        calib: The camera over the table; None: structure only (the plan is None).
+        cfg: Planner settings.
+
+    Returns:
+        (:class:`~cablesort.structure.Structure`, :class:`~cablesort.grasp.GraspPlan` or None).
+    """
+    from cablesort.grasp import plan_grasp
+    from cablesort.structure import analyze
+
+    st = analyze(rgb, masks)
+    return st, (None if calib is None else plan_grasp(st, calib, cfg or GraspCfg()))
+
+
+def settle_and_capture(scene: Any) -> tuple[np.ndarray, np.ndarray, PileState]:
+    """Settle a scene without the robot; its camera image, true segmentation and pile state.
+
+    Returns:
+        (H, W, 3) uint8 RGB, (H, W) int32 cable index (-1 background), and the pile state to
+        copy into a robot world.
+    """
+    from cablesort.sim.world import World
+
+    with World(scene) as w:
+        w.settle()
+        rgb = w.render_rgb()
+        seg = w.render_segmentation()
+        d = w.data
+        state = PileState(
+            d.qpos.copy(), d.qvel.copy(), d.plastic.copy() if d.plastic.size else None
+        )
+    return rgb, seg, state
+
+
+def true_cable(mask: np.ndarray, seg: np.ndarray, n_cables: int) -> int:
+    """The true cable most of a (predicted) mask's pixels show; -1 if it covers none.
+
+    Args:
+        mask: (H, W) bool instance mask.
+        seg: (H, W) int32 true cable index per pixel (-1 background).
+        n_cables: Cables in the scene.
+    """
+    votes = np.bincount(seg[mask & (seg >= 0)], minlength=n_cables)
+    return int(votes.argmax()) if votes.sum() else -1
+
+
+def prepare_scene(
+    seed: int, segmenter: Any = None, grasp: GraspCfg | None = None
+) -> PreparedScene:
+    """Settle, render, segment and plan one scene without the robot.
+
+    Args:
+        seed: Scene seed.
+        segmenter: A :class:`~cablesort.perception.Segmenter` whose masks of the rendered image
+            are planned on; None: the true masks (oracle).
+        grasp: Planner settings.
+    """
+    from cablesort.sim.scene import sample_scene
+
+    scene = sample_scene(seed)
+    rgb, seg, state = settle_and_capture(scene)
+    if segmenter is None:
+        labels = [i for i in range(scene.n_cables) if (seg == i).any()]
+        masks = [seg == i for i in labels]
+    else:
+        masks = [i.mask for i in segmenter.predict(rgb)]
+    calib = Calibration(scene.camera.K, scene.camera.T_world_cam, 0.0)
+    st, plan = plan_image(rgb, masks, calib, grasp)
+    target = -1
+    if plan.ok:
+        target = (
+            labels[plan.target]
+            if segmenter is None
+            else true_cable(masks[plan.target], seg, scene.n_cables)
+        )
+    return PreparedScene(seed, scene, state, rgb, seg, masks, st, plan, target)
+
+
+def robot_world(prep: PreparedScene, robot: Any) -> Any:
+    """A :class:`~cablesort.sim.world.World` with the robot, holding the settled pile of
+    ``prep`` (the cable dofs come first in both models)."""
+    import mujoco
+
+    from cablesort.sim.world import World
+
+    w = World(prep.scene, robot=robot)
+    arm0 = w.model.joint("left_shoulder_pan").id
+    nq_c, nv_c = int(w.model.jnt_qposadr[arm0]), int(w.model.jnt_dofadr[arm0])
+    w.data.qpos[:nq_c] = prep.state.qpos[:nq_c]
+    w.data.qvel[:nv_c] = prep.state.qvel[:nv_c]
+    if prep.state.plastic is not None:
+        w.data.plastic[:] = prep.state.plastic
+    mujoco.mj_forward(w.model, w.data)
+    return w
+
+
+def run_trial(
+    prep: PreparedScene,
+    cfg: TrialCfg | None = None,
+    snapshot: Callable[[str, Any], None] | None = None,
+) -> dict[str, Any]:
+    """Grasp the planned points with both arms, lift, move; never raises for physics or
+    planning failures (they are recorded).
+
+    Flags (all read from the simulation): ``grasp``: both pads of both grippers touch the target
+    after closing; ``lift`` / ``move``: still so after the lift / move, the cable clear of the
+    table near each gripper, and the cable's held points risen / moved the commanded distance
+    (within ``cfg.travel_tol``); ``slip_disturb`` (only when held, else None): a held point slid
+    more than ``slip_max`` along the cable, or another cable moved more than ``disturb_max``.
+
+    Args:
+        prep: A :func:`prepare_scene` result.
+        cfg: Trial settings.
+        snapshot: Called as ``snapshot(stage, world)`` after ``grasp``, ``lift`` and ``move``.
+
+    Returns:
+        One JSON-ready record: ``seed``, ``pad``, the flags, ``failure`` (None, the first failed
+        stage, ``no_plan:<why>``, ``target_not_a_cable``, ``unreachable: …`` or
+        ``sim_unstable: …``) and the measurements behind the flags.
+    """
+    from cablesort.control.flags import (
+        arc_position,
+        finger_contacts,
+        held_above_table,
+        held_points,
+        holding,
+        other_displacement,
+        travelled,
+    )
+    from cablesort.control.ik import Unreachable
+    from cablesort.control.motion import DualArm
+    from cablesort.errors import SimulationUnstable
+    from cablesort.sim.gripper import GripperCfg
+    from cablesort.sim.robot import RobotCfg
+
+    cfg = cfg or TrialCfg()
+    rec: dict[str, Any] = {"seed": prep.seed, "pad": cfg.pad, **{f: False for f in STAGES}}
+    plan, target = prep.plan, prep.target
+    if not plan.ok:
+        return {**rec, "failure": f"no_plan:{plan.reason}"}
+    if target < 0:  # a segmenter's instance that shows no cable (table texture, shadow)
+        return {**rec, "failure": "target_not_a_cable"}
+    robot = RobotCfg(gripper=GripperCfg(pad=cfg.pad))
+    shot = snapshot or (lambda stage, world: None)
+    try:
+        w = robot_world(prep, robot)
+        arms = DualArm(w, robot, seed=prep.seed)
+        order = np.argsort(plan.xyz[:, 0])  # the left arm takes the point with smaller x
+        pts = {"left": plan.xyz[order[0]], "right": plan.xyz[order[1]]}
+        tans = {"left": plan.tangent[order[0]], "right": plan.tangent[order[1]]}
+        before = [w.cable_vertices(i) for i in range(w.n_cables)]
+        radius = prep.scene.cables[target].radius
+        arms.approach(pts, tans, opening=2 * plan.radius + 0.012)
+        arms.descend({a: 0.001 for a in pts})
+        arms.close()
+        shot("grasp", w)
+        rec["contacts_after_close"] = finger_contacts(w, target)
+        rec["grasp"] = holding(w, target)
+        verts = w.cable_vertices(target)
+        s0 = {a: arc_position(verts, w.data.site(f"{a}_tcp").xpos) for a in pts}
+        held0 = held_points(w, target, s0)  # the cable's points in the jaws
+        up, side = np.array([0.0, 0.0, cfg.lift]), np.array([0.0, cfg.move, 0.0])
+        arms.lift(cfg.lift)
+        shot("lift", w)
+        held1 = held_points(w, target, s0)
+        rec["rise_mm"] = {a: round(1000 * float(held1[a][2] - held0[a][2]), 1) for a in pts}
+        rec["lift"] = (
+            rec["grasp"]
+            and holding(w, target)
+            and held_above_table(w, target, radius)
+            and travelled(held0, held1, up, cfg.travel_tol)
+        )
+        arms.move({a: side for a in pts})
+        shot("move", w)
+        held2 = held_points(w, target, s0)
+        rec["moved_mm"] = {a: round(1000 * float(held2[a][1] - held1[a][1]), 1) for a in pts}
+        rec["move"] = (
+            rec["lift"]
+            and holding(w, target)
+            and held_above_table(w, target, radius)
+            and travelled(held1, held2, side, cfg.travel_tol)
+        )
+        after = [w.cable_vertices(i) for i in range(w.n_cables)]
+        disturb = other_displacement(before, after, target)
+        rec["disturb_mm"] = round(1000 * disturb, 2)
+        if rec["grasp"]:  # slip and disturbance are counted over trials that held the cable
+            verts = w.cable_vertices(target)
+            tcp = {a: w.data.site(f"{a}_tcp").xpos for a in pts}
+            slip = max(abs(arc_position(verts, tcp[a]) - s0[a]) for a in pts)
+            rec["slip_mm"] = round(1000 * slip, 2)
+            rec["slip_disturb"] = bool(slip > cfg.slip_max or disturb > cfg.disturb_max)
+        else:
+            rec["slip_mm"] = None
+            rec["slip_disturb"] = None
+        rec["sim_time"] = round(w.time, 3)
+        rec["failure"] = (
+            None
+            if rec["move"]
+            else ("grasp" if not rec["grasp"] else "lift" if not rec["lift"] else "move")
+        )
+        w.close()
+    except Unreachable as e:
+        rec["failure"] = f"unreachable: {e}"
+    except SimulationUnstable as e:
+        rec["failure"] = f"sim_unstable: {e}"
+    return rec
