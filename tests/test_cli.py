@@ -6,6 +6,10 @@ import json
 import subprocess
 import sys
 
+import cv2
+import numpy as np
+import pytest
+
 from cablesort.cli import main
 
 
@@ -51,8 +55,6 @@ def test_bad_split_range_is_one_line_error(tmp_path, capsys):
 
 
 def test_segment_command_handles_any_size_and_bad_files(samples, tmp_path, capsys):
-    import cv2
-    import numpy as np
     from pycocotools import mask as mask_utils
 
     rgb = samples[5].rgb
@@ -69,7 +71,9 @@ def test_segment_command_handles_any_size_and_bad_files(samples, tmp_path, capsy
         sum("no such file" in e for e in err) == 1 and sum("not a readable" in e for e in err) == 1
     )
     for stem, shape in (("a", (480, 640)), ("b", (700, 1000))):
-        recs = json.loads((out / f"{stem}.json").read_text())
+        rec = json.loads((out / f"{stem}.json").read_text())
+        recs = rec["instances"]
+        assert rec["image"] == str(tmp_path / f"{stem}.{'png' if stem == 'a' else 'jpg'}")
         assert recs and (out / f"{stem}.overlay.png").stat().st_size > 0
         for r in recs:
             m = mask_utils.decode({**r["segmentation"], "counts": r["segmentation"]["counts"]})
@@ -77,9 +81,30 @@ def test_segment_command_handles_any_size_and_bad_files(samples, tmp_path, capsy
             assert np.allclose(mask_utils.toBbox(r["segmentation"]), r["bbox"], atol=0.01)
 
 
+def test_segment_keeps_inputs_with_the_same_stem_apart(tmp_path):
+    from cablesort.cli.segment import output_stems
+
+    assert output_stems(["a/img0.jpg", "b/img0.jpg", "c/x.png"]) == ["a_img0", "b_img0", "x"]
+    assert output_stems(["a/x.png", "a/x.jpg"]) == ["a_x_0", "a_x_1"]
+    twice = output_stems([tmp_path / "p.png"] * 2)  # the same file given twice
+    assert twice == [f"{tmp_path.name}_p_0", f"{tmp_path.name}_p_1"]
+    img = np.zeros((60, 80, 3), np.uint8)
+    for d in ("a", "b"):
+        (tmp_path / d).mkdir()
+        cv2.imwrite(str(tmp_path / d / "img0.png"), img)
+    out = tmp_path / "out"
+    paths = [str(tmp_path / d / "img0.png") for d in ("a", "b")]
+    assert main(["segment", *paths, "--out", str(out), "--model", "classical"]) == 0
+    for d, p in zip(("a", "b"), paths, strict=True):
+        assert json.loads((out / f"{d}_img0.json").read_text())["image"] == p
+    assert not (out / "img0.json").exists()
+
+
 def test_bench_robustness_needs_data_and_known_changes(tmp_path, capsys):
-    assert main(["bench", "robustness", "--out", str(tmp_path)]) == 2
-    assert capsys.readouterr().err.startswith("cablesort: error: --data:")
+    with pytest.raises(SystemExit) as e:  # argparse: a required flag of this bench
+        main(["bench", "robustness", "--out", str(tmp_path)])
+    assert e.value.code == 2
+    assert "the following arguments are required: --data" in capsys.readouterr().err
     empty = tmp_path / "empty"
     empty.mkdir()
     rc = main(

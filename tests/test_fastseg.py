@@ -13,8 +13,9 @@ torch = pytest.importorskip("torch")
 from cablesort.errors import SpecError  # noqa: E402
 from cablesort.io import read_rgb  # noqa: E402
 from cablesort.perception.fastseg import FastSeg, FastSegCfg  # noqa: E402
+from cablesort.perception.fastseg_train import train_fastseg  # noqa: E402
 from cablesort.perception.instance import instances_from_coco  # noqa: E402
-from cablesort.perception.train import TrainCfg, train_fastseg  # noqa: E402
+from cablesort.perception.train import TrainCfg  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -113,7 +114,7 @@ def test_corrupt_checkpoint_is_a_one_line_error(tmp_path):
 def test_shipped_checkpoint_loads_and_finds_cables(samples):
     from cablesort.perception.segmenter import get_segmenter
 
-    seg = get_segmenter("fastseg")  # models/fastseg.pt
+    seg = get_segmenter("fastseg")  # the shipped checkpoint
     s = samples[5]
     pred = seg.predict(s.rgb)
     assert pred and all(p.mask.shape == s.seg.shape for p in pred)
@@ -243,7 +244,7 @@ def test_sparse_bilinear_read_matches_cv2_resize():
 def test_lovasz_hinge_is_twice_the_iou_loss_at_unit_margin_predictions():
     """At logits ±1 a right pixel has hinge error 0 and a wrong one 2, so the Lovász extension
     of the Jaccard loss is exactly 2 (1 − IoU); a margin ≥ 1 everywhere right costs nothing."""
-    from cablesort.perception.train import lovasz_hinge
+    from cablesort.perception.fastseg_train import lovasz_hinge
 
     rng = np.random.default_rng(0)
     gt = torch.from_numpy(rng.uniform(size=(2, 12, 16)) < 0.3).float()
@@ -263,8 +264,10 @@ def test_lovasz_hinge_is_twice_the_iou_loss_at_unit_margin_predictions():
 
 
 def test_holdout_is_the_end_of_the_last_folder(tmp_path):
+    from cablesort.dataset.reader import split_holdout
     from cablesort.errors import SpecError
-    from cablesort.perception.train import FastSegAdapter, draw_probs, split_holdout
+    from cablesort.perception.fastseg_train import FastSegAdapter
+    from cablesort.perception.train import draw_probs
 
     for name, seeds in (("a", range(100, 120)), ("b", range(200, 210))):
         (tmp_path / name / "images").mkdir(parents=True)
@@ -313,9 +316,9 @@ def test_own_photos_with_polygon_labels_train(tmp_path):
     it loads, trains, and a listed image that is missing or unreadable is a one-line error."""
     import cv2
 
+    from cablesort.dataset.reader import load_coco_dir
     from cablesort.errors import SpecError
     from cablesort.perception.instance import instances_from_coco
-    from cablesort.perception.train import load_coco_dir
 
     d = tmp_path / "photos"
     d.mkdir()
@@ -426,9 +429,9 @@ def test_robustness_changes_keep_image_and_masks_aligned():
 
 def test_bench_robustness_scores_like_table2_and_keeps_rows(tiny_data):
     from cablesort.bench.robustness import bench_robustness
+    from cablesort.dataset.reader import load_coco_dir
     from cablesort.perception.metrics import aggregate, score_image
     from cablesort.perception.segmenter import get_segmenter
-    from cablesort.perception.train import load_coco_dir
 
     ds, out = tiny_data / "ds", tiny_data / "rb"
     s = bench_robustness(ds, out, "fastseg", limit=2, which=["clean", "jpeg20", "zoom1.5"])
@@ -455,7 +458,7 @@ def test_bench_robustness_scores_like_table2_and_keeps_rows(tiny_data):
 
 
 def test_photo_augmentation_changes_pixels_not_labels(tiny_data):
-    from cablesort.perception.train import _augment
+    from cablesort.perception.augment import augment as _augment
 
     rgb = np.random.default_rng(1).integers(0, 256, (96, 128, 3)).astype(np.uint8)
     lab = np.zeros((96, 128), np.int32)

@@ -54,8 +54,8 @@ def test_travelled_needs_the_commanded_distance_within_the_tolerance():
 def grasp_run():
     """Seed 20 (test range), eagle-claw pad: the flags read at each stage of a grasp, with one
     arm stalled (a lift of 2 cm for a command of 10 cm) and then one gripper opened."""
-    from cablesort.pipeline import prepare_scene, robot_world
     from cablesort.control.motion import DualArm
+    from cablesort.pipeline import prepare_scene, robot_world
     from cablesort.sim.gripper import GripperCfg
     from cablesort.sim.robot import RobotCfg
 

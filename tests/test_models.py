@@ -50,7 +50,8 @@ def test_mask2former_builds_from_config_trains_and_round_trips(tiny_ds, tmp_path
     pytest.importorskip("transformers")
     torch = pytest.importorskip("torch")
     from cablesort.perception.mask2former import Mask2Former, Mask2FormerCfg
-    from cablesort.perception.train import TrainCfg, make_adapter, train_model
+    from cablesort.perception.train import TrainCfg, train_model
+    from cablesort.perception.trainers import make_adapter
 
     torch.manual_seed(0)
     mcfg = Mask2FormerCfg(
@@ -79,8 +80,8 @@ def test_yolo_polygons_cover_the_masks_and_a_tiny_run_trains(tiny_ds, tmp_path):
     import cv2
     from ultralytics.data.utils import polygon2mask
 
+    from cablesort.dataset.reader import load_coco_dir
     from cablesort.perception.instance import instances_from_coco
-    from cablesort.perception.train import load_coco_dir
     from cablesort.perception.yolo import (
         YoloSeg,
         export_yolo_dataset,

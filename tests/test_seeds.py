@@ -7,6 +7,7 @@ import json
 import pytest
 
 from cablesort.cli import main
+from cablesort.models import shipped_checkpoint
 from cablesort.seeds import BENCH_SEED_START, SPLITS, TEST_STOP, is_eval_seed
 
 
@@ -33,8 +34,8 @@ def test_ranges_do_not_overlap():
         ["train", "--model", "fastseg", "--steps", "1"],
         ["train", "--model", "mask2former", "--steps", "1"],
         ["train", "--model", "yolov8-seg", "--epochs", "1"],
-        ["tune", "--model", "fastseg", "--checkpoint", "models/fastseg.pt"],
-        ["tune", "--model", "yolov8-seg", "--checkpoint", "models/yolov8-seg.pt"],
+        ["tune", "--model", "fastseg", "--checkpoint", str(shipped_checkpoint("fastseg"))],
+        ["tune", "--model", "yolov8-seg", "--checkpoint", str(shipped_checkpoint("yolov8-seg"))],
     ],
     ids=["train-fastseg", "train-mask2former", "train-yolo", "tune-fastseg", "tune-yolo"],
 )

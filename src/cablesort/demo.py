@@ -29,7 +29,7 @@ def run_demo(
     ``plan.png`` (Fig. 3 style: masks, centerlines, crossings, grasp points, tangents),
     ``grasp.png`` / ``lift.png`` / ``move.png`` (camera after each stage), ``demo.json``.
     """
-    from cablesort.perception.instance import Instance, label_image
+    from cablesort.geometry import label_image
     from cablesort.perception.segmenter import get_segmenter
     from cablesort.pipeline import TrialCfg, prepare_scene, run_trial
     from cablesort.viz import overlay_instances, overlay_plan
@@ -39,7 +39,7 @@ def run_demo(
     prep = prepare_scene(seed, seg)  # settle, render, segment, structure, plan
     scene, rgb, masks, plan = prep.scene, prep.rgb, prep.masks, prep.plan
     write_png(root / "scene.png", rgb)
-    lab = label_image([Instance(m, 1.0) for m in masks], rgb.shape[:2])
+    lab = label_image(masks, rgb.shape[:2])
     write_png(root / "segmentation.png", overlay_instances(rgb, lab))
     write_png(root / "plan.png", overlay_plan(rgb, prep.structure, plan))
     rec: dict[str, Any] = {

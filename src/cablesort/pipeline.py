@@ -157,9 +157,7 @@ def true_cable(mask: np.ndarray, seg: np.ndarray, n_cables: int) -> int:
     return int(votes.argmax()) if votes.sum() else -1
 
 
-def prepare_scene(
-    seed: int, segmenter: Any = None, grasp: GraspCfg | None = None
-) -> PreparedScene:
+def prepare_scene(seed: int, segmenter: Any = None, grasp: GraspCfg | None = None) -> PreparedScene:
     """Settle, render, segment and plan one scene without the robot.
 
     Args:

@@ -148,8 +148,8 @@ def bench_robustness(
     Raises:
         SpecError: unknown perturbation, empty dataset, or a model that cannot load.
     """
+    from cablesort.dataset.reader import load_coco_dir
     from cablesort.perception.segmenter import get_segmenter
-    from cablesort.perception.train import load_coco_dir
 
     which = which or list(PERTURBATIONS)
     bad = [w for w in which if w not in PERTURBATIONS]
@@ -206,10 +206,10 @@ def bench_robustness(
 
 def _tile(rgb: np.ndarray, masks: list[np.ndarray], title: str) -> np.ndarray:
     """The predicted masks over the changed image, 640×480, titled."""
-    from cablesort.perception.instance import Instance, label_image
+    from cablesort.geometry import label_image
     from cablesort.viz import overlay_instances, put_title
 
-    lab = label_image([Instance(m, 1.0) for m in masks], rgb.shape[:2])
+    lab = label_image(masks, rgb.shape[:2])
     tile = cv2.resize(np.ascontiguousarray(overlay_instances(rgb, lab)), (640, 480))
     put_title(tile, title, 0.9)
     return tile

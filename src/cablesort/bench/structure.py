@@ -76,7 +76,7 @@ def _nearest_on_axis(xyz: np.ndarray, p: np.ndarray) -> tuple[float, int, float]
 
 def _ray_to_axis(o: np.ndarray, p: np.ndarray, axis: np.ndarray) -> float:
     """Distance (m) between the ray o→p and an axis polyline (densified to 1 mm)."""
-    from cablesort.dataset.groundtruth import resample_polyline
+    from cablesort.geometry import resample_polyline
 
     a = resample_polyline(axis, 0.001)
     u = (p - o) / np.linalg.norm(p - o)

@@ -10,9 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cablesort.geometry import resample_polyline
 from cablesort.sim.camera import CameraSpec
 
-__all__ = ["Centerline", "Crossing", "resample_polyline", "centerline", "find_crossings"]
+__all__ = ["Centerline", "Crossing", "centerline", "find_crossings"]
 
 
 @dataclass(frozen=True)
@@ -55,23 +56,6 @@ class Crossing:
     s_over: float
     s_under: float
     xyz: np.ndarray
-
-
-def resample_polyline(points: np.ndarray, spacing: float) -> np.ndarray:
-    """Resample a polyline at (nearly) equal arc-length spacing, keeping both ends.
-
-    Args:
-        points: (n, d) vertices.
-        spacing: Target spacing, same units.
-
-    Returns:
-        (m, d) points, m = ceil(length / spacing) + 1.
-    """
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    s = np.r_[0.0, np.cumsum(seg)]
-    m = max(2, int(np.ceil(s[-1] / spacing)) + 1)
-    t = np.linspace(0.0, s[-1], m)
-    return np.stack([np.interp(t, s, points[:, k]) for k in range(points.shape[1])], axis=1)
 
 
 def centerline(

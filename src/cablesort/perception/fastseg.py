@@ -22,6 +22,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from cablesort.errors import SpecError
+from cablesort.models import shipped_checkpoint
 from cablesort.perception.instance import Instance
 from cablesort.perception.segmenter import (
     PostFilterCfg,
@@ -41,7 +42,7 @@ __all__ = [
     "DEFAULT_CHECKPOINT",
 ]
 
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[3] / "models" / "fastseg.pt"
+DEFAULT_CHECKPOINT = shipped_checkpoint("fastseg")
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Instance", "instances_from_coco", "label_image", "to_rle"]
+__all__ = ["Instance", "instances_from_coco", "to_rle"]
 
 
 @dataclass(frozen=True)
@@ -64,11 +64,3 @@ def instances_from_coco(
         m = mask_utils.decode(to_rle(a["segmentation"], height, width)).astype(bool)
         out.append(Instance(m, float(a.get("score", 1.0)), int(a.get("cable", -1))))
     return out
-
-
-def label_image(instances: list[Instance], shape: tuple[int, int]) -> np.ndarray:
-    """(H, W) int32 instance index per pixel, -1 for background; earlier instances win overlaps."""
-    lab = np.full(shape, -1, np.int32)
-    for k, inst in enumerate(instances):
-        lab[inst.mask & (lab < 0)] = k
-    return lab

@@ -20,6 +20,7 @@ import torch.nn.functional as F
 
 from cablesort.errors import SpecError
 from cablesort.io import read_rgb
+from cablesort.models import shipped_checkpoint
 from cablesort.perception.fastseg import net_size, to_tensor
 from cablesort.perception.instance import Instance
 from cablesort.perception.segmenter import (
@@ -38,7 +39,7 @@ __all__ = [
     "DEFAULT_CHECKPOINT",
 ]
 
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[3] / "models" / "mask2former.pt"
+DEFAULT_CHECKPOINT = shipped_checkpoint("mask2former")
 
 
 @dataclass(frozen=True)
@@ -191,14 +192,14 @@ class Mask2FormerAdapter:
         self.net = build_model(self.cfg)
 
     def loss(self, items, rng, cfg):
-        from cablesort.perception.train import _augment, _label_image
+        from cablesort.perception.augment import augment, coco_labels
 
         dev = next(self.net.parameters()).device
         xs, masks, classes = [], [], []
         for path, anns, _ in items:
             rgb = read_rgb(path)
-            lab = _label_image(anns, rgb.shape[:2]).astype(np.int32)
-            rgb, lab = _augment(rgb, lab, rng)
+            lab = coco_labels(anns, rgb.shape[:2])
+            rgb, lab = augment(rgb, lab, rng)
             size = net_size(*rgb.shape[:2], self.cfg.width)
             lab = cv2.resize(lab, (size[1], size[0]), interpolation=cv2.INTER_NEAREST)
             xs.append(to_tensor(rgb, size)[0])

@@ -15,12 +15,12 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from cablesort.dataset.reader import split_holdout
 from cablesort.io import read_rgb
 from cablesort.perception.fastseg import FastSeg, instances_from_outputs
 from cablesort.perception.instance import instances_from_coco
 from cablesort.perception.metrics import SegScores, aggregate, score_image
 from cablesort.perception.segmenter import PostFilterCfg
-from cablesort.perception.train import split_holdout
 
 __all__ = ["DEFAULT_GRID", "objective", "tune_fastseg"]
 

@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 
 from cablesort.errors import SpecError
+from cablesort.models import shipped_checkpoint
 from cablesort.perception.instance import Instance, instances_from_coco
 from cablesort.perception.segmenter import (
     PostFilterCfg,
@@ -39,7 +40,7 @@ __all__ = [
     "DEFAULT_CHECKPOINT",
 ]
 
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[3] / "models" / "yolov8-seg.pt"
+DEFAULT_CHECKPOINT = shipped_checkpoint("yolov8-seg")
 TUNED_KEY = "cablesort_post"  # checkpoint entry with the settings tune_yolo chose
 SCORE_GRID = (0.01, 0.02, 0.03, 0.05, 0.08, 0.1, 0.15, 0.25, 0.4)
 
@@ -274,9 +275,9 @@ def tune_yolo(
     """
     import torch
 
+    from cablesort.dataset.reader import split_holdout
     from cablesort.io import read_rgb
     from cablesort.perception.metrics import aggregate, score_image
-    from cablesort.perception.train import split_holdout
     from cablesort.perception.tune import objective
 
     hold = split_holdout(data, val_frac)[1][:limit]

@@ -1,0 +1,39 @@
+"""Flags several commands share, each written once."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_model(p: argparse.ArgumentParser, default: str | None = "fastseg", what: str = "") -> None:
+    """``--model NAME`` (a registered segmenter; ``NAME+split`` too) and ``--checkpoint``."""
+    p.add_argument(
+        "--model",
+        default=default,
+        help=f"segmenter: fastseg, mask2former, yolov8-seg, classical, or NAME+split{what} "
+        f"(default: {default or 'all'})",
+    )
+    p.add_argument("--checkpoint", default=None, help="its checkpoint (default: the shipped one)")
+
+
+def add_masks(p: argparse.ArgumentParser) -> None:
+    """``--masks gt|NAME`` (alias ``--model``): the instance masks a robot bench plans on."""
+    p.add_argument(
+        "--masks",
+        "--model",
+        dest="masks",
+        default="gt",
+        help="masks to plan on: gt (the true masks, the oracle) or a segmenter's masks of the "
+        "rendered image (fastseg, mask2former, ...); default gt",
+    )
+    p.add_argument(
+        "--checkpoint", default=None, help="the segmenter's checkpoint (default: shipped)"
+    )
+
+
+def add_out(p: argparse.ArgumentParser, default: str | None) -> None:
+    """``--out DIR`` (required when there is no default)."""
+    if default is None:
+        p.add_argument("--out", required=True, help="output folder")
+    else:
+        p.add_argument("--out", default=default, help=f"output folder (default: {default})")

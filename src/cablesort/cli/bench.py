@@ -1,0 +1,140 @@
+"""``cablesort bench <name>``: the paper's tables and the speed benchmarks, each a subcommand
+with its own flags. Robot benches use scene seeds from 10000 up; image benches the val split."""
+
+from __future__ import annotations
+
+import argparse
+
+from cablesort.cli._flags import add_masks, add_model, add_out
+from cablesort.seeds import BENCH_SEED_START
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="benchmarks: table1, table2, structure, robustness, speed")
+    bs = p.add_subparsers(dest="bench", required=True, metavar="BENCH")
+
+    t1 = bs.add_parser("table1", help="Table I: both pads grasp, lift 10 cm, move 10 cm")
+    t1.add_argument(
+        "--trials", type=int, default=50, help="scenes, one trial per pad each (default 50)"
+    )
+    t1.add_argument(
+        "--seed-start",
+        type=int,
+        default=BENCH_SEED_START,
+        help=f"first scene seed (default {BENCH_SEED_START}; a fresh block: 20000)",
+    )
+    t1.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    add_masks(t1)
+    add_out(t1, "out/bench")
+    t1.set_defaults(func=_table1)
+
+    t2 = bs.add_parser("table2", help="Table II: SemIoU, InstmIoU, F1, AP, FPS per model")
+    t2.add_argument("--data", required=True, help="dataset folder (the val split)")
+    add_model(t2, None, "; default: every registered model")
+    t2.add_argument("--limit", type=int, default=None, help="at most N images")
+    add_out(t2, "out/bench")
+    t2.set_defaults(func=_table2)
+
+    st = bs.add_parser("structure", help="crossings, over/under and grasp pairs against 3D truth")
+    st.add_argument("--data", required=True, help="dataset folder (the val split)")
+    add_masks(st)
+    st.add_argument("--limit", type=int, default=None, help="at most N images")
+    add_out(st, "out/bench")
+    st.set_defaults(func=_structure)
+
+    rb = bs.add_parser("robustness", help="one model's metrics under photo-like image changes")
+    rb.add_argument("--data", required=True, help="dataset folder (the val split)")
+    add_model(rb, "fastseg")
+    rb.add_argument(
+        "--perturb",
+        nargs="+",
+        default=None,
+        help="image changes to run (default: all; see cablesort.bench.robustness)",
+    )
+    rb.add_argument("--limit", type=int, default=None, help="at most N images")
+    rb.add_argument(
+        "--holdout",
+        action="store_true",
+        help="score the training hold-out of --data (a train folder) instead",
+    )
+    add_out(rb, "out/bench")
+    rb.set_defaults(func=_robustness)
+
+    ss = bs.add_parser("sim-speed", help="ms per physics step for 2-5 cables (one core)")
+    ss.add_argument("--scenes", type=int, default=3, help="scenes per cable count (default 3)")
+    ss.add_argument("--steps", type=int, default=500, help="steps per scene (default 500)")
+    ss.add_argument("--robot", action="store_true", help="with both arms")
+    ss.set_defaults(func=_sim_speed)
+
+    dsp = bs.add_parser("dataset-speed", help="images per second of the dataset writer")
+    dsp.add_argument("--n", type=int, default=40, help="images (default 40)")
+    dsp.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    dsp.set_defaults(func=_dataset_speed)
+
+
+def _table1(a: argparse.Namespace) -> None:
+    from cablesort.bench.table1 import bench_table1, format_table1
+
+    summary = bench_table1(
+        a.out,
+        trials=a.trials,
+        seed_start=a.seed_start,
+        workers=a.workers,
+        masks=a.masks,
+        checkpoint=a.checkpoint,
+    )
+    print(format_table1(summary))
+    stem = "table1" if a.masks == "gt" else f"table1.{a.masks}"
+    print(f"-> {a.out}/{stem}.jsonl, {a.out}/{stem}.summary.json")
+
+
+def _table2(a: argparse.Namespace) -> None:
+    from cablesort.bench.table2 import bench_table2, format_table2
+    from cablesort.perception.segmenter import registered
+
+    names = [a.model] if a.model is not None else registered()
+    models = [(n, a.checkpoint) for n in names]
+    print(format_table2(bench_table2(a.data, a.out, models, limit=a.limit)))
+    print(f"-> {a.out}/table2.summary.json")
+
+
+def _structure(a: argparse.Namespace) -> None:
+    from cablesort.bench.structure import bench_structure, format_structure
+
+    summary = bench_structure(a.data, a.out, masks=a.masks, limit=a.limit, checkpoint=a.checkpoint)
+    print(format_structure(summary))
+    print(f"-> {a.out}/structure.summary.json")
+
+
+def _robustness(a: argparse.Namespace) -> None:
+    from cablesort.bench.robustness import bench_robustness, format_robustness
+
+    summary = bench_robustness(
+        a.data,
+        a.out,
+        a.model,
+        checkpoint=a.checkpoint,
+        limit=a.limit,
+        which=a.perturb,
+        holdout=a.holdout,
+    )
+    print(format_robustness(summary))
+    print(f"-> {a.out}/robustness.{a.model}{'.holdout' if a.holdout else ''}.json")
+
+
+def _sim_speed(a: argparse.Namespace) -> None:
+    from cablesort.bench.sim_speed import format_sim_speed, sim_speed
+
+    rows = sim_speed(scenes=a.scenes, steps=a.steps, robot=a.robot)
+    print(format_sim_speed(rows, robot=a.robot))
+
+
+def _dataset_speed(a: argparse.Namespace) -> None:
+    from cablesort.bench.dataset_speed import dataset_speed
+
+    r = dataset_speed(n=a.n, workers=a.workers)
+    print(
+        f"dataset-speed: {r.n_images} images (640x480) with {r.workers} workers in "
+        f"{r.seconds:.1f} s = {r.images_per_s:.2f} images/s -> "
+        f"{r.minutes_per_1000:.1f} min per 1000 images"
+    )

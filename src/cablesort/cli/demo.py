@@ -1,0 +1,31 @@
+"""``cablesort demo``: the pipeline so far on one scene, pixels to physics."""
+
+from __future__ import annotations
+
+import argparse
+
+from cablesort.cli._flags import add_model, add_out
+from cablesort.cli.robot import PADS
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "demo", help="pixels to physics on one scene: segment, plan, grasp, lift, move"
+    )
+    p.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
+    add_out(p, "out/demo")
+    p.add_argument("--pad", default="eagle_claw", choices=PADS, help="fingertip pad")
+    add_model(p, "fastseg")
+    p.set_defaults(func=run)
+
+
+def run(a: argparse.Namespace) -> None:
+    from cablesort.demo import run_demo
+
+    r = run_demo(a.seed, a.out, pad=a.pad, model=a.model, checkpoint=a.checkpoint)
+    t = r.get("trial", {})
+    flags = ", ".join(f"{k} {'yes' if t.get(k) else 'no'}" for k in ("grasp", "lift", "move"))
+    print(
+        f"scene {r['seed']}: {r['n_cables']} cables, {r['n_instances']} segmented by {r['model']}; "
+        f"{flags}; failure: {r['failure']} -> {a.out}/demo.json, plan.png, lift.png"
+    )

@@ -1,0 +1,149 @@
+"""``cablesort train``: train a segmenter on CableSort (or your own COCO) data, resumable."""
+
+from __future__ import annotations
+
+import argparse
+
+from cablesort.cli._flags import add_out
+from cablesort.errors import CableSortError
+
+TRAINABLE = ["fastseg", "mask2former", "yolov8-seg"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train a segmenter on a cablesort dataset (resumable)")
+    p.add_argument("--model", default="fastseg", choices=TRAINABLE, help="model to train")
+    p.add_argument(
+        "--data",
+        required=True,
+        nargs="+",
+        help="dataset folder(s); the hold-out is the last 10 %% of the last one",
+    )
+    p.add_argument(
+        "--data-weights",
+        type=float,
+        nargs="+",
+        default=None,
+        help="one weight per --data folder: its share of the images drawn (default: by size)",
+    )
+    add_out(p, None)
+    p.add_argument("--steps", type=int, default=2000, help="optimiser steps (fastseg, mask2former)")
+    p.add_argument("--epochs", type=int, default=10, help="epochs (yolov8-seg)")
+    p.add_argument(
+        "--hours", type=float, default=None, help="yolov8-seg: train this long instead of --epochs"
+    )
+    p.add_argument(
+        "--mask-ratio",
+        type=int,
+        default=2,
+        help="yolov8-seg: label-mask downsampling for the mask loss (1, 2, 4; ultralytics: 4)",
+    )
+    p.add_argument("--batch", type=int, default=4, help="images per step")
+    p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: per model)")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all)")
+    p.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or a CUDA index N")
+    p.add_argument(
+        "--photo-aug",
+        action="store_true",
+        help="fastseg: also augment with what real photos bring (greyscale, strong exposure, "
+        "motion blur, JPEG)",
+    )
+    p.add_argument(
+        "--init",
+        default=None,
+        help="start a new run from this checkpoint's weights and architecture (fastseg, "
+        "mask2former, yolov8-seg); --deep-channels/--refine change it, the layers added start "
+        "fresh",
+    )
+    p.add_argument(
+        "--deep-channels",
+        type=int,
+        nargs="+",
+        default=None,
+        help="fastseg: channels of extra coarse context levels (e.g. 160; default none, or "
+        "--init's)",
+    )
+    p.add_argument(
+        "--refine",
+        type=int,
+        default=None,
+        help="fastseg: residual blocks on the half-resolution decoder output (start at zero; "
+        "default 0, or --init's)",
+    )
+    p.add_argument(
+        "--fg-loss",
+        default="dice",
+        choices=["dice", "lovasz"],
+        help="fastseg: foreground loss beside cross-entropy (lovasz: IoU surrogate, fine-tuning)",
+    )
+    p.set_defaults(func=run)
+
+
+def _run_yolo(a: argparse.Namespace) -> None:
+    from cablesort.perception.yolo import train_yolo
+
+    if len(a.data) != 1:
+        raise CableSortError("--data: yolov8-seg trains on one dataset folder")
+    best = train_yolo(
+        a.data[0],
+        a.out,
+        epochs=a.epochs,
+        batch=a.batch,
+        device=a.device,
+        init=a.init,
+        mask_ratio=a.mask_ratio,
+        hours=a.hours,
+        lr0=a.lr,
+    )
+    print(f"trained yolov8-seg -> {best}")
+
+
+def _model_cfg(a: argparse.Namespace):
+    """The architecture: --init's, changed by --deep-channels / --refine (fastseg)."""
+    from cablesort.perception.trainers import init_arch
+
+    model_cfg = None if a.init is None else init_arch(a.model, a.init)
+    if a.deep_channels is None and a.refine is None:
+        return model_cfg
+    if a.model != "fastseg":
+        raise CableSortError("--deep-channels, --refine: fastseg only")
+    if (a.refine or 0) < 0 or any(c < 4 or c % 4 for c in a.deep_channels or ()):
+        raise CableSortError("--refine >= 0; --deep-channels: multiples of 4 (GroupNorm)")
+    from dataclasses import replace
+
+    from cablesort.perception.fastseg import FastSegCfg
+
+    base = model_cfg or FastSegCfg()
+    return replace(
+        base,
+        deep_channels=base.deep_channels if a.deep_channels is None else tuple(a.deep_channels),
+        refine=base.refine if a.refine is None else a.refine,
+    )
+
+
+def run(a: argparse.Namespace) -> None:
+    if a.model == "yolov8-seg":
+        _run_yolo(a)
+        return
+    import torch
+
+    from cablesort.perception.train import TrainCfg, train_model
+    from cablesort.perception.trainers import make_adapter
+
+    model_cfg = _model_cfg(a)
+    if a.fg_loss != "dice" and a.model != "fastseg":
+        raise CableSortError("--fg-loss: fastseg only")
+    if a.photo_aug and a.model != "fastseg":
+        raise CableSortError("--photo-aug: fastseg only")
+    adapter = make_adapter(a.model, model_cfg, fg_loss=a.fg_loss)
+    cfg = TrainCfg(
+        steps=a.steps,
+        batch=a.batch,
+        lr=a.lr or adapter.default_lr,
+        threads=a.threads or torch.get_num_threads(),
+        data_weights=tuple(a.data_weights or ()),
+        device=a.device,
+        photo_aug=a.photo_aug,
+    )
+    log = train_model(adapter, a.data, a.out, cfg, init=a.init)
+    print(f"trained to step {log.get('step')}: {log} -> {a.out}/best.pt, {a.out}/last.pt")

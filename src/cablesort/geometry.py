@@ -1,0 +1,42 @@
+"""Small array helpers every layer shares (no MuJoCo, no torch): polylines and label images."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["resample_polyline", "label_image"]
+
+
+def resample_polyline(points: np.ndarray, spacing: float) -> np.ndarray:
+    """Resample a polyline at equal arc-length steps of at most ``spacing``, keeping both ends.
+
+    Args:
+        points: (n, d) vertices (pixels or metres).
+        spacing: Largest step, same units.
+
+    Returns:
+        (m, d) float points, m = max(2, ceil(length / spacing) + 1); a single point or a
+        polyline of zero length comes back as its first point.
+    """
+    points = np.asarray(points, float)
+    if len(points) < 2:
+        return points.copy()
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))]
+    if s[-1] <= 0:
+        return points[:1].copy()
+    m = max(2, int(np.ceil(s[-1] / spacing)) + 1)
+    t = np.linspace(0.0, s[-1], m)
+    return np.stack([np.interp(t, s, points[:, k]) for k in range(points.shape[1])], axis=1)
+
+
+def label_image(masks: list[np.ndarray], shape: tuple[int, int]) -> np.ndarray:
+    """(H, W) int32 instance index per pixel, -1 for background; earlier masks win overlaps.
+
+    Args:
+        masks: (H, W) bool masks.
+        shape: (H, W) of the label image (used when ``masks`` is empty).
+    """
+    lab = np.full(shape, -1, np.int32)
+    for k, m in enumerate(masks):
+        lab[m & (lab < 0)] = k
+    return lab
