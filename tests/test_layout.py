@@ -127,3 +127,24 @@ def test_wheel_install_finds_the_shipped_checkpoints(tmp_path, samples):
     import json
 
     assert len(json.loads((tmp_path / "o" / "3.json").read_text())["instances"]) >= 2
+
+
+def test_resample_polyline_keeps_ends_and_never_exceeds_the_spacing():
+    import numpy as np
+
+    from cablesort.geometry import arc_length, label_image, resample_polyline
+
+    line = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 5.0]])  # 15 long
+    r = resample_polyline(line, 4.0)
+    assert len(r) == 5 and np.allclose(r[0], line[0]) and np.allclose(r[-1], line[-1])
+    assert np.allclose(r[:, 0], [0, 3.75, 7.5, 10, 10])  # ceil(15 / 4) = 4 steps of 3.75
+    assert np.allclose(r[:, 1], [0, 0, 0, 1.25, 5])  # along the polyline, round the corner
+    assert len(resample_polyline(line, 5.0)) == 4  # exactly 3 steps of 5
+    world = np.c_[line, 2 * line]  # resampled by the arc length of the first two columns
+    rw = resample_polyline(world, 4.0, arc=arc_length(line))
+    assert np.allclose(rw[:, 2:], 2 * rw[:, :2])
+    assert len(resample_polyline(line[:1], 1.0)) == 1
+    masks = [np.eye(3, dtype=bool), np.ones((3, 3), bool)]
+    lab = label_image(masks, (3, 3))
+    assert (lab[np.eye(3, dtype=bool)] == 0).all() and (lab[~np.eye(3, dtype=bool)] == 1).all()
+    assert (label_image([], (2, 2)) == -1).all()

@@ -4,15 +4,25 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["resample_polyline", "label_image"]
+__all__ = ["arc_length", "resample_polyline", "label_image"]
 
 
-def resample_polyline(points: np.ndarray, spacing: float) -> np.ndarray:
+def arc_length(points: np.ndarray) -> np.ndarray:
+    """(n,) cumulative arc length of an (n, d) polyline, starting at 0."""
+    points = np.asarray(points, float)
+    return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))]
+
+
+def resample_polyline(
+    points: np.ndarray, spacing: float, arc: np.ndarray | None = None
+) -> np.ndarray:
     """Resample a polyline at equal arc-length steps of at most ``spacing``, keeping both ends.
 
     Args:
         points: (n, d) vertices (pixels or metres).
-        spacing: Largest step, same units.
+        spacing: Largest step, in the units of the arc length.
+        arc: (n,) arc length to resample by (default: the points' own, :func:`arc_length`);
+            e.g. the world arc length of a polyline whose columns are world points and pixels.
 
     Returns:
         (m, d) float points, m = max(2, ceil(length / spacing) + 1); a single point or a
@@ -21,7 +31,7 @@ def resample_polyline(points: np.ndarray, spacing: float) -> np.ndarray:
     points = np.asarray(points, float)
     if len(points) < 2:
         return points.copy()
-    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))]
+    s = arc_length(points) if arc is None else np.asarray(arc, float)
     if s[-1] <= 0:
         return points[:1].copy()
     m = max(2, int(np.ceil(s[-1] / spacing)) + 1)

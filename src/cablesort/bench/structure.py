@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from cablesort.dataset.layout import DatasetDir
 from cablesort.errors import CableSortError, SpecError
 from cablesort.grasp import Calibration, GraspCfg, GraspPlan
 from cablesort.io import atomic_write_json, ensure_writable_dir
@@ -211,11 +212,12 @@ def evaluate_image(
 def _load_val(data: Path, seed: int) -> tuple[np.ndarray, dict, dict[int, np.ndarray], list]:
     import cv2
 
-    img = cv2.imread(str(data / "images" / f"{seed}.png"), cv2.IMREAD_COLOR)
+    d = DatasetDir(data)
+    img = cv2.imread(str(d.image(seed)), cv2.IMREAD_COLOR)
     if img is None:
-        raise SpecError(f"{data}/images/{seed}.png", "missing or not an image")
-    gt = json.loads((data / "gt" / f"{seed}.json").read_text())
-    part = json.loads((data / "parts" / f"{seed}.json").read_text())
+        raise SpecError(str(d.image(seed)), "missing or not an image")
+    gt = json.loads(d.gt(seed).read_text())
+    part = json.loads(d.part(seed).read_text())
     inst = instances_from_coco(part["annotations"])
     return img[..., ::-1].copy(), gt, {i.label: i.mask for i in inst}, inst
 
@@ -243,10 +245,10 @@ def bench_structure(
         from cablesort.perception.segmenter import get_segmenter
 
         segmenter = get_segmenter(masks, checkpoint)
-    if not (data / "gt").is_dir():
+    if not DatasetDir(data).has_gt():
         raise SpecError("--data", f"{data} has no gt/ folder (not a cablesort dataset)")
     out_dir = ensure_writable_dir(out)
-    seeds = sorted(int(p.stem) for p in (data / "gt").glob("*.json"))[:limit]
+    seeds = DatasetDir(data).finished()[:limit]
     cfg = GraspCfg()
     recs = []
     with open(out_dir / f"structure.{masks}.jsonl", "w") as f:

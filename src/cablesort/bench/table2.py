@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from cablesort.dataset.layout import DatasetDir
 from cablesort.errors import CableSortError, SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb
 from cablesort.perception.instance import instances_from_coco
@@ -46,7 +47,7 @@ def _coco_ap(data: Path, dets: list[dict[str, Any]], img_ids: list[int]) -> floa
     if not dets:
         return 0.0
     with contextlib.redirect_stdout(io.StringIO()):
-        gt = COCO(str(data / "annotations.json"))
+        gt = COCO(str(DatasetDir(data).annotations))
         dt = gt.loadRes(dets)
         ev = COCOeval(gt, dt, "segm")
         ev.params.imgIds = img_ids

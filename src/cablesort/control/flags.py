@@ -10,6 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from cablesort.geometry import arc_length
 from cablesort.sim.robot import ARMS
 from cablesort.sim.world import World
 
@@ -83,7 +84,7 @@ def arc_position(verts: np.ndarray, point: np.ndarray) -> float:
 
 def point_at_arc(verts: np.ndarray, s: float) -> np.ndarray:
     """(3,) point of a polyline ``verts`` (N, 3) at arc length ``s`` (m; clipped to its ends)."""
-    L = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(verts, axis=0), axis=1))]
+    L = arc_length(verts)
     return np.array([np.interp(s, L, verts[:, k]) for k in range(verts.shape[1])])
 
 

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from cablesort.dataset.layout import DatasetDir
 from cablesort.errors import SpecError
 from cablesort.seeds import SPLITS, is_eval_seed
 
@@ -47,7 +48,7 @@ def load_coco_dir(data: str | Path) -> list[Item]:
     from cablesort.perception.instance import to_rle
 
     d = Path(data)
-    ann = d / "annotations.json"
+    ann = DatasetDir(d).annotations
     if not ann.is_file():
         raise SpecError("--data", f"{d} has no annotations.json (not a cablesort dataset)")
     try:
@@ -77,7 +78,7 @@ def refuse_eval_seeds(data: str | Path, items: list[Item]) -> None:
     first_eval = SPLITS["val"][0]
     if not any(is_eval_seed(i) for *_, i in items):
         return
-    info = json.loads((Path(data) / "annotations.json").read_text()).get("info") or {}
+    info = json.loads(DatasetDir(data).annotations.read_text()).get("info") or {}
     if str(info.get("description", "")).startswith("CableSort"):
         raise SpecError(
             "--data",

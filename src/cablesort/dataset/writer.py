@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from cablesort.dataset.layout import DatasetDir
 from cablesort.errors import SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir, write_png
 from cablesort.seeds import SPLITS
@@ -61,7 +62,8 @@ def split_seeds(split: str, n: int, seed_start: int | None = None) -> list[int]:
 
 
 def _is_done(out: Path, seed: int) -> bool:
-    return (out / "gt" / f"{seed}.json").exists() or (out / "failed" / f"{seed}.json").exists()
+    d = DatasetDir(out)
+    return d.gt(seed).exists() or d.failed(seed).exists()
 
 
 def _make_one(seed: int, out: str, width: int, height: int) -> tuple[int, str | None]:
@@ -70,22 +72,22 @@ def _make_one(seed: int, out: str, width: int, height: int) -> tuple[int, str | 
     from cablesort.errors import SimulationUnstable
     from cablesort.sim.scene import SceneCfg
 
-    root = Path(out)
+    d = DatasetDir(out)
     try:
         sample = render_sample(seed, SceneCfg(width=width, height=height))
     except SimulationUnstable as e:
         atomic_write_json(
-            root / "failed" / f"{seed}.json",
+            d.failed(seed),
             {"seed": seed, "reason": "sim_unstable", "detail": str(e)},
         )
         return seed, f"sim_unstable: {e}"
-    write_png(root / "images" / f"{seed}.png", sample.rgb)
+    write_png(d.image(seed), sample.rgb)
     image = {"id": seed, "file_name": f"images/{seed}.png", "width": width, "height": height}
     atomic_write_json(
-        root / "parts" / f"{seed}.json",
+        d.part(seed),
         {"image": image, "annotations": coco_annotations(sample, seed)},
     )
-    atomic_write_json(root / "gt" / f"{seed}.json", gt_record(sample))
+    atomic_write_json(d.gt(seed), gt_record(sample))
     return seed, None
 
 
@@ -97,9 +99,9 @@ def merge_annotations(out: Path) -> tuple[int, int]:
     """
     images: list[dict[str, Any]] = []
     anns: list[dict[str, Any]] = []
-    parts = sorted((out / "parts").glob("*.json"), key=lambda p: int(p.stem))
-    for p in parts:
-        if not (out / "gt" / p.name).exists():
+    d = DatasetDir(out)
+    for p in d.parts():
+        if not d.gt(p.stem).exists():
             continue
         part = json.loads(p.read_text())
         images.append(part["image"])
@@ -110,7 +112,7 @@ def merge_annotations(out: Path) -> tuple[int, int]:
         "annotations": anns,
         "categories": CATEGORIES,
     }
-    atomic_write_json(out / "annotations.json", coco)
+    atomic_write_json(d.annotations, coco)
     return len(images), len(anns)
 
 
@@ -141,7 +143,7 @@ def write_dataset(
     if not (16 <= width <= 8192 and 16 <= height <= 8192):
         raise SpecError("--width/--height", f"must be in [16, 8192] px, got {width}x{height}")
     root = ensure_writable_dir(out)
-    for sub in ("images", "parts", "gt", "failed"):
+    for sub in DatasetDir.SUBDIRS:
         (root / sub).mkdir(exist_ok=True)
     seeds = list(dict.fromkeys(int(s) for s in seeds))
     if any(s < 0 for s in seeds):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from cablesort.dataset.layout import DatasetDir
 from cablesort.errors import SpecError
 from cablesort.grasp.calib import Calibration
 from cablesort.io import read_rgb
@@ -43,7 +44,7 @@ def find_calibration(image: str | Path, camera: str | Path | None) -> Calibratio
         return Calibration.from_json(camera)
     img = Path(image)
     for cand in (
-        img.parent.parent / "gt" / f"{img.stem}.json",
+        DatasetDir(img.parent.parent).gt(img.stem),
         img.with_name(f"{img.stem}.gt.json"),
     ):
         if cand.is_file():

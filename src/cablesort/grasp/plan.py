@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from cablesort.geometry import arc_length, resample_polyline
 from cablesort.grasp.calib import Calibration
 from cablesort.structure.analyze import Structure
 from cablesort.structure.graph import CableGraph, Segment
@@ -114,13 +115,11 @@ def _lifted(seg: Segment, calib: Calibration, radius: float, spacing: float):
     xyz, uv = xyz[ok], seg.uv[ok]
     if len(xyz) < 2:
         return None
-    ds = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
-    s = np.r_[0.0, np.cumsum(ds)]
-    n = max(2, int(s[-1] / spacing) + 1)
-    t = np.linspace(0, s[-1], n)
-    xyz_r = np.stack([np.interp(t, s, xyz[:, k]) for k in range(3)], axis=1)
-    uv_r = np.stack([np.interp(t, s, uv[:, k]) for k in range(2)], axis=1)
-    return xyz_r, uv_r, t
+    s = arc_length(xyz)
+    if s[-1] <= 0:
+        return None
+    both = resample_polyline(np.c_[xyz, uv], spacing, arc=s)  # by the world arc length
+    return both[:, :3], both[:, 3:], np.linspace(0.0, s[-1], len(both))
 
 
 def _try_cable(

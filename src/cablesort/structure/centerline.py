@@ -17,6 +17,8 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
+from cablesort.geometry import resample_polyline
+
 __all__ = [
     "CenterlineCfg",
     "Piece",
@@ -25,7 +27,6 @@ __all__ = [
     "skeleton_junctions",
     "skeleton_width",
     "junction_radius",
-    "resample",
 ]
 
 _NEIGH = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
@@ -70,19 +71,6 @@ class Piece:
     def length_px(self) -> float:
         """Polyline length, px."""
         return float(np.linalg.norm(np.diff(self.uv, axis=0), axis=1).sum())
-
-
-def resample(uv: np.ndarray, spacing: float) -> np.ndarray:
-    """Resample an (N, 2) polyline at equal arc-length ``spacing`` (keeps both ends)."""
-    if len(uv) < 2:
-        return uv.astype(float)
-    seg = np.linalg.norm(np.diff(uv, axis=0), axis=1)
-    s = np.r_[0.0, np.cumsum(seg)]
-    if s[-1] <= 0:
-        return uv[:1].astype(float)
-    n = max(2, int(round(s[-1] / spacing)) + 1)
-    t = np.linspace(0, s[-1], n)
-    return np.c_[np.interp(t, s, uv[:, 0]), np.interp(t, s, uv[:, 1])]
 
 
 def _adjacency(skel: np.ndarray) -> tuple[np.ndarray, list[list[int]]]:
@@ -324,7 +312,7 @@ def mask_pieces(mask: np.ndarray, cfg: CenterlineCfg | None = None) -> list[Piec
                 np.convolve(padded[:, 0], ker, "valid"), np.convolve(padded[:, 1], ker, "valid")
             ]
         uv = _extend_to_boundary(uv, part, max_px=width + 2)
-        uv = resample(uv, cfg.spacing_px) + np.array([c0, r0], float)
+        uv = resample_polyline(uv, cfg.spacing_px) + np.array([c0, r0], float)
         junctions = skeleton_junctions(skel, junction_radius(width)) + np.array([c0, r0], float)
         piece = Piece(uv, width, junctions)
         if piece.length_px >= cfg.min_piece_px:
