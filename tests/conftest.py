@@ -1,4 +1,4 @@
-"""Shared fixtures. Tests only use seeds < 1000 (DESIGN §6)."""
+"""Shared fixtures. Tests only use seeds < 1000 (cablesort.seeds.TEST_STOP)."""
 
 from __future__ import annotations
 

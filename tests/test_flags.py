@@ -109,3 +109,25 @@ def test_a_stalled_lift_does_not_count(grasp_run):
     assert not grasp_run["stalled"] and grasp_run["short_ok"]
     assert grasp_run["full"]
     assert grasp_run["lifted"] == (True, True)
+
+
+def test_a_missed_grasp_counts_no_slip_and_summaries_say_the_denominator():
+    """Grasp points 6 cm beside the cable (seed 20): nothing is held, so slip and disturbance are
+    not scored (``None``), and the summary's slip rate is over the trials that held the cable."""
+    from dataclasses import replace
+
+    from cablesort.bench.table1 import summarize_table1
+    from cablesort.pipeline import TrialCfg, prepare_scene, run_trial
+
+    prep = prepare_scene(20)
+    side = np.cross(prep.plan.tangent, [0.0, 0.0, 1.0]) * 0.06  # across the cable, horizontal
+    missed = replace(prep, plan=replace(prep.plan, xyz=prep.plan.xyz + side))
+    r = run_trial(missed, TrialCfg(pad="flat"))
+    assert r["failure"] == "grasp" and not r["grasp"] and not r["lift"] and not r["move"]
+    assert r["slip_mm"] is None and r["slip_disturb"] is None
+    held = {**r, "grasp": True, "lift": True, "move": True, "slip_disturb": True, "failure": None}
+    s = summarize_table1([r, held, {**held, "slip_disturb": False}], ("flat",))["flat"]
+    assert (s["n"], s["n_held"]) == (3, 2)
+    assert s["grasp"] == pytest.approx(2 / 3, abs=1e-4)
+    assert s["slip_disturb"] == 0.5  # 1 of the 2 held, not 1 of 3
+    assert s["outcomes"] == {"grasp": 1, "ok": 2}

@@ -148,3 +148,42 @@ def test_resample_polyline_keeps_ends_and_never_exceeds_the_spacing():
     lab = label_image(masks, (3, 3))
     assert (lab[np.eye(3, dtype=bool)] == 0).all() and (lab[~np.eye(3, dtype=bool)] == 1).all()
     assert (label_image([], (2, 2)) == -1).all()
+
+
+def test_cli_reference_is_the_parsers_help():
+    from cablesort.cli import build_parser
+    from cablesort.cli.reference import _walk, markdown
+
+    doc = (Path(__file__).parents[1] / "docs" / "cli.md").read_text()
+    if sys.version_info[:2] == (3, 11):  # the version it is generated with: argparse's layout
+        assert doc == markdown(), "regenerate: python -m cablesort.cli.reference > docs/cli.md"
+    for name, p in _walk(build_parser(), "cablesort"):  # any version: every command and flag
+        assert f"## `{name}`" in doc
+        for action in p._actions:
+            for opt in action.option_strings:
+                assert opt in doc, (name, opt)
+
+
+def test_commands_in_the_docs_parse():
+    """Every ``cablesort ...`` line in a bash block of the READMEs and docs/ is a valid command."""
+    import re
+    import shlex
+
+    from cablesort.cli import build_parser
+
+    root = Path(__file__).parents[1]
+    n = 0
+    docs = [root / "README.md", root / "results" / "README.md"]
+    docs += [root / "src" / "cablesort" / "models" / "README.md", *(root / "docs").glob("*.md")]
+    for md in docs:
+        for block in re.findall(r"```bash\n(.*?)```", md.read_text(), re.S):
+            text = block.replace("\\\n", " ")
+            for line in text.splitlines():
+                for cmd in line.split("&&"):
+                    cmd = cmd.split("#")[0].strip()
+                    cmd = re.sub(r"^\S*/bin/cablesort ", "cablesort ", cmd)  # a venv's
+                    if not cmd.startswith("cablesort ") or "$(" in cmd:
+                        continue
+                    build_parser().parse_args(shlex.split(cmd)[1:])  # SystemExit if not
+                    n += 1
+    assert n >= 20

@@ -270,27 +270,25 @@ def run_trial(
         verts = w.cable_vertices(target)
         s0 = {a: arc_position(verts, w.data.site(f"{a}_tcp").xpos) for a in pts}
         held0 = held_points(w, target, s0)  # the cable's points in the jaws
+
+        def stage(name: str, key: str, delta: np.ndarray, start: dict, prev: bool):
+            """Both TCPs by ``delta``; the stage's flag and where the held points are now."""
+            arms.move({a: delta for a in pts})
+            shot(name, w)
+            now = held_points(w, target, s0)
+            k = int(np.argmax(np.abs(delta)))  # the commanded axis
+            rec[key] = {a: round(1000 * float(now[a][k] - start[a][k]), 1) for a in pts}
+            ok = (
+                prev
+                and holding(w, target)
+                and held_above_table(w, target, radius)
+                and travelled(start, now, delta, cfg.travel_tol)
+            )
+            return ok, now
+
         up, side = np.array([0.0, 0.0, cfg.lift]), np.array([0.0, cfg.move, 0.0])
-        arms.lift(cfg.lift)
-        shot("lift", w)
-        held1 = held_points(w, target, s0)
-        rec["rise_mm"] = {a: round(1000 * float(held1[a][2] - held0[a][2]), 1) for a in pts}
-        rec["lift"] = (
-            rec["grasp"]
-            and holding(w, target)
-            and held_above_table(w, target, radius)
-            and travelled(held0, held1, up, cfg.travel_tol)
-        )
-        arms.move({a: side for a in pts})
-        shot("move", w)
-        held2 = held_points(w, target, s0)
-        rec["moved_mm"] = {a: round(1000 * float(held2[a][1] - held1[a][1]), 1) for a in pts}
-        rec["move"] = (
-            rec["lift"]
-            and holding(w, target)
-            and held_above_table(w, target, radius)
-            and travelled(held1, held2, side, cfg.travel_tol)
-        )
+        rec["lift"], held1 = stage("lift", "rise_mm", up, held0, rec["grasp"])
+        rec["move"], _ = stage("move", "moved_mm", side, held1, rec["lift"])
         after = [w.cable_vertices(i) for i in range(w.n_cables)]
         disturb = other_displacement(before, after, target)
         rec["disturb_mm"] = round(1000 * disturb, 2)

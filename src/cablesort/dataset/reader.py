@@ -69,8 +69,8 @@ def load_coco_dir(data: str | Path) -> list[Item]:
 
 def refuse_eval_seeds(data: str | Path, items: list[Item]) -> None:
     """Refuse a CableSort synthetic folder (``info.description`` starts with "CableSort") whose
-    image ids (= scene seeds) reach the val/benchmark range (DESIGN §6); other COCO folders
-    (your own photos) have arbitrary ids and pass.
+    image ids (= scene seeds) reach the val/benchmark range (:mod:`cablesort.seeds`); other
+    COCO folders (your own photos) have arbitrary ids and pass.
 
     Raises:
         SpecError: such a folder.

@@ -1,4 +1,4 @@
-"""Segmentation metrics of Table II (DESIGN §6).
+"""Segmentation metrics of Table II (definitions: docs/metrics.md).
 
 - SemIoU: per image, IoU of the union of predicted masks with the union of true masks (1 when
   both are empty); averaged over images.

@@ -1,6 +1,6 @@
 """Stacked-cable scenes: a seeded :class:`SceneSpec` and its MuJoCo model (``mujoco.MjSpec``).
 
-Physics choices (MuJoCo 4, measured on this project's scenes; see DESIGN §3):
+Physics choices (MuJoCo 4, measured on this project's scenes; see docs/physics.md):
 
 - ``integrator="discrete"``: the only implicit integrator that supports 1D rod elasticity.
 - ``solver="Newton"``, ``tolerance=1e-6``: with ``impratio=100`` CG needs many more iterations;
