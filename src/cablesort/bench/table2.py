@@ -83,8 +83,8 @@ def bench_table2(
 ) -> dict[str, Any]:
     """Score ``(name, checkpoint)`` models on a dataset folder; writes ``table2.summary.json``
     and, for the first ``figures`` images, Fig. 3 panels in ``DIR/fig3/``."""
+    from cablesort.dataset.coco import encode_mask
     from cablesort.dataset.reader import load_coco_dir
-    from cablesort.dataset.sample import encode_mask
     from cablesort.perception.segmenter import get_segmenter
 
     data = Path(data)

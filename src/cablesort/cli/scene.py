@@ -17,8 +17,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(a: argparse.Namespace) -> None:
+    from cablesort.dataset.coco import CATEGORIES
     from cablesort.dataset.sample import coco_annotations, gt_record, render_sample
-    from cablesort.dataset.writer import CATEGORIES
     from cablesort.io import atomic_write_json, ensure_writable_dir, write_png
     from cablesort.sim.scene import SceneCfg
     from cablesort.viz import overlay_instances

@@ -39,7 +39,7 @@ def output_stems(paths: list[str | Path]) -> list[str]:
 def run(a: argparse.Namespace) -> None:
     from pycocotools import mask as mask_utils
 
-    from cablesort.dataset.sample import encode_mask
+    from cablesort.dataset.coco import encode_mask
     from cablesort.geometry import label_image
     from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb, write_png
     from cablesort.perception.segmenter import get_segmenter

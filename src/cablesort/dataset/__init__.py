@@ -1,7 +1,8 @@
 """Synthetic data: rendered stacked-cable scenes with COCO instances and structure ground truth."""
 
+from cablesort.dataset.coco import encode_mask
 from cablesort.dataset.groundtruth import Centerline, Crossing, centerline, find_crossings
-from cablesort.dataset.sample import Sample, coco_annotations, encode_mask, gt_record, render_sample
+from cablesort.dataset.sample import Sample, coco_annotations, gt_record, render_sample
 from cablesort.dataset.writer import (
     SPLITS,
     DatasetReport,

@@ -45,7 +45,7 @@ def load_coco_dir(data: str | Path) -> list[Item]:
         SpecError: no or unreadable annotations.json, a listed image that is missing, or a
             segmentation that is not COCO (one line, naming the file).
     """
-    from cablesort.perception.instance import to_rle
+    from cablesort.dataset.coco import to_rle
 
     d = Path(data)
     ann = DatasetDir(d).annotations

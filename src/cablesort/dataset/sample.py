@@ -8,11 +8,12 @@ from typing import Any
 import numpy as np
 from pycocotools import mask as mask_utils
 
+from cablesort.dataset.coco import encode_mask
 from cablesort.dataset.groundtruth import Centerline, Crossing, centerline, find_crossings
 from cablesort.sim.scene import SceneCfg, SceneSpec, sample_scene
 from cablesort.sim.world import World
 
-__all__ = ["Sample", "render_sample", "encode_mask", "coco_annotations", "gt_record"]
+__all__ = ["Sample", "render_sample", "coco_annotations", "gt_record"]
 
 GT_SPACING = 0.005  # arc-length spacing of ground-truth centerlines, m
 
@@ -65,13 +66,6 @@ def render_sample(seed: int, cfg: SceneCfg | None = None, scene: SceneSpec | Non
         ]
         sim_time = world.time
     return Sample(scene, rgb, seg, depth, lines, find_crossings(lines), settled, sim_time)
-
-
-def encode_mask(mask: np.ndarray) -> dict[str, Any]:
-    """COCO RLE of a boolean (H, W) mask, with ``counts`` as a str (JSON-ready)."""
-    rle = mask_utils.encode(np.asfortranarray(mask.astype(np.uint8)))
-    rle["counts"] = rle["counts"].decode("ascii")
-    return rle
 
 
 def coco_annotations(sample: Sample, image_id: int) -> list[dict[str, Any]]:

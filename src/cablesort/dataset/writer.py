@@ -22,15 +22,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from cablesort.dataset.coco import CATEGORIES
 from cablesort.dataset.layout import DatasetDir
 from cablesort.errors import SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir, write_png
 from cablesort.seeds import SPLITS
 
 __all__ = ["SPLITS", "DatasetReport", "split_seeds", "write_dataset", "merge_annotations"]
-
-
-CATEGORIES = [{"id": 1, "name": "cable", "supercategory": "dlo"}]
 
 
 @dataclass(frozen=True)

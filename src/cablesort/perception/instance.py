@@ -7,7 +7,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Instance", "instances_from_coco", "to_rle"]
+from cablesort.dataset.coco import to_rle
+
+__all__ = ["Instance", "instances_from_coco"]
 
 
 @dataclass(frozen=True)
@@ -23,33 +25,6 @@ class Instance:
     mask: np.ndarray
     score: float = 1.0
     label: int = -1
-
-
-def to_rle(seg: Any, height: int | None = None, width: int | None = None) -> dict[str, Any]:
-    """A COCO ``segmentation`` (compressed RLE, uncompressed RLE or polygons) as compressed RLE.
-
-    Args:
-        seg: The annotation's ``segmentation``.
-        height, width: Image size, px (needed for polygons only; RLE carries its ``size``).
-
-    Raises:
-        ValueError: polygons without an image size, or not a COCO segmentation.
-    """
-    from pycocotools import mask as mask_utils
-
-    if isinstance(seg, list):  # polygons: [[x0, y0, x1, y1, ...], ...]
-        if not height or not width:
-            raise ValueError("polygon segmentation needs the image's height and width")
-        return mask_utils.merge(mask_utils.frPyObjects(seg, height, width))
-    if not isinstance(seg, dict) or "counts" not in seg or "size" not in seg:
-        raise ValueError(f"not a COCO segmentation: {str(seg)[:60]}")
-    if isinstance(seg["counts"], list):  # uncompressed RLE
-        h, w = seg["size"]
-        return mask_utils.frPyObjects(seg, h, w)
-    rle = dict(seg)
-    if isinstance(rle["counts"], str):
-        rle["counts"] = rle["counts"].encode("ascii")
-    return rle
 
 
 def instances_from_coco(
