@@ -59,7 +59,7 @@ def grasp_run():
     from cablesort.sim.gripper import GripperCfg
     from cablesort.sim.robot import RobotCfg
 
-    prep = prepare_scene(20)
+    prep = prepare_scene(20, errors="none")
     robot = RobotCfg(gripper=GripperCfg(pad="eagle_claw"))
     w = robot_world(prep, robot)
     c, plan = prep.target, prep.plan
@@ -119,7 +119,7 @@ def test_a_missed_grasp_counts_no_slip_and_summaries_say_the_denominator():
     from cablesort.bench.table1 import summarize_table1
     from cablesort.pipeline import TrialCfg, prepare_scene, run_trial
 
-    prep = prepare_scene(20)
+    prep = prepare_scene(20, errors="none")
     side = np.cross(prep.plan.tangent, [0.0, 0.0, 1.0]) * 0.06  # across the cable, horizontal
     missed = replace(prep, plan=replace(prep.plan, xyz=prep.plan.xyz + side))
     r = run_trial(missed, TrialCfg(pad="flat"))

@@ -183,6 +183,20 @@ def test_table1_trial_and_resume(tmp_path):
     assert s["flat"]["n"] == 1 and "Table I" in format_table1(s)
     bench_table1(tmp_path, trials=1, seed_start=20, workers=1, progress=False)
     assert len((tmp_path / "table1.jsonl").read_text().splitlines()) == 2  # resumed, not rerun
+    # the same scene without errors: its own file, no error drawn, a different execution
+    s0 = bench_table1(tmp_path, 1, 20, 1, ("flat",), progress=False, errors="none")
+    (exact,) = [
+        json.loads(x) for x in (tmp_path / "table1.errors-none.jsonl").read_text().split("\n") if x
+    ]
+    (real,) = [json.loads(x) for x in lines if json.loads(x)["pad"] == "flat"]
+    assert s0["errors"] == "none" and exact["errors"] == "none" and real["errors"] == "realistic"
+    assert exact["error_draw"]["cam_pos_mm"] == [0.0, 0.0, 0.0]
+    assert real["error_draw"]["cam_pos_mm"] != [0.0, 0.0, 0.0]
+    assert all(exact["touched"].values())  # the descent found the pile or the table by force
+    off_exact = max(exact["plan_axis_mm"].values())
+    assert off_exact < 2.0  # exact calibration and true masks: the plan is on the axis
+    assert max(real["plan_axis_mm"].values()) > off_exact + 0.5  # the errors moved it
+    assert exact["exec_offset_mm"] != real["exec_offset_mm"]
 
 
 def test_table1_from_pixels_plans_on_a_segmenters_masks(tmp_path):

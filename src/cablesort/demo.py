@@ -22,6 +22,7 @@ def run_demo(
     pad: str = "eagle_claw",
     model: str = "fastseg",
     checkpoint: str | None = None,
+    errors: str = "realistic",
 ) -> dict[str, Any]:
     """Run the demo; writes pictures and ``demo.json`` to ``out`` and returns the record.
 
@@ -36,7 +37,7 @@ def run_demo(
 
     root = ensure_writable_dir(out)
     seg = get_segmenter(model, checkpoint)  # fail before any physics if the model is missing
-    prep = prepare_scene(seed, seg)  # settle, render, segment, structure, plan
+    prep = prepare_scene(seed, seg, errors=errors)  # settle, render, segment, structure, plan
     scene, rgb, masks, plan = prep.scene, prep.rgb, prep.masks, prep.plan
     write_png(root / "scene.png", rgb)
     lab = label_image(masks, rgb.shape[:2])
@@ -46,6 +47,7 @@ def run_demo(
         "seed": seed,
         "model": model,
         "pad": pad,
+        "errors": errors,
         "n_cables": scene.n_cables,
         "n_instances": len(masks),
         "plan": plan.to_dict(),

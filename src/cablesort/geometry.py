@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["arc_length", "resample_polyline", "label_image"]
+__all__ = ["arc_length", "resample_polyline", "polyline_distance", "label_image"]
 
 
 def arc_length(points: np.ndarray) -> np.ndarray:
@@ -37,6 +37,16 @@ def resample_polyline(
     m = max(2, int(np.ceil(s[-1] / spacing)) + 1)
     t = np.linspace(0.0, s[-1], m)
     return np.stack([np.interp(t, s, points[:, k]) for k in range(points.shape[1])], axis=1)
+
+
+def polyline_distance(points: np.ndarray, p: np.ndarray) -> float:
+    """Distance from ``p`` (d,) to the nearest point of the polyline ``points`` (n, d)."""
+    points, p = np.asarray(points, float), np.asarray(p, float)
+    if len(points) == 1:
+        return float(np.linalg.norm(points[0] - p))
+    a, seg = points[:-1], np.diff(points, axis=0)
+    t = np.clip(np.einsum("ij,ij->i", p - a, seg) / np.maximum((seg**2).sum(1), 1e-18), 0, 1)
+    return float(np.linalg.norm(a + t[:, None] * seg - p, axis=1).min())
 
 
 def label_image(masks: list[np.ndarray], shape: tuple[int, int]) -> np.ndarray:

@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 
 from cablesort.control.flags import TRAVEL_TOL
+from cablesort.error_model import ErrorDraw, draw_errors, error_preset
+from cablesort.geometry import polyline_distance
 from cablesort.grasp import Calibration, GraspCfg, GraspPlan
 
 __all__ = [
@@ -54,6 +56,8 @@ class TrialCfg:
         disturb_max: Another cable may move this far (m) before it counts as disturbed.
         travel_tol: How far (m) the held cable points may fall short of the lift or move.
         grasp: Planner settings.
+        descend_depth: How far below the believed table (m) the guarded descent may go; it
+            normally stops earlier, on the wrist-force rise at contact.
     """
 
     pad: str = "eagle_claw"
@@ -63,6 +67,7 @@ class TrialCfg:
     disturb_max: float = 0.020
     travel_tol: float = TRAVEL_TOL
     grasp: GraspCfg = field(default_factory=GraspCfg)
+    descend_depth: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -88,6 +93,9 @@ class PreparedScene:
         structure: :class:`~cablesort.structure.Structure` of those masks.
         plan: The grasp plan.
         target: The true cable the planned instance shows (-1: none, or no plan).
+        errors: Name of the error preset the plan was made under.
+        error_draw: This scene's errors (:class:`~cablesort.error_model.ErrorDraw`).
+        calib: The calibration the controller believes in (what the plan was lifted with).
     """
 
     seed: int
@@ -99,6 +107,9 @@ class PreparedScene:
     structure: Any
     plan: GraspPlan
     target: int
+    errors: str
+    error_draw: ErrorDraw
+    calib: Calibration
 
 
 def plan_image(
@@ -157,7 +168,9 @@ def true_cable(mask: np.ndarray, seg: np.ndarray, n_cables: int) -> int:
     return int(votes.argmax()) if votes.sum() else -1
 
 
-def prepare_scene(seed: int, segmenter: Any = None, grasp: GraspCfg | None = None) -> PreparedScene:
+def prepare_scene(
+    seed: int, segmenter: Any = None, grasp: GraspCfg | None = None, errors: str = "realistic"
+) -> PreparedScene:
     """Settle, render, segment and plan one scene without the robot.
 
     Args:
@@ -165,7 +178,13 @@ def prepare_scene(seed: int, segmenter: Any = None, grasp: GraspCfg | None = Non
         segmenter: A :class:`~cablesort.perception.Segmenter` whose masks of the rendered image
             are planned on; None: the true masks (oracle).
         grasp: Planner settings.
+        errors: Error preset (:data:`~cablesort.error_model.ERROR_PRESETS`): the plan is lifted
+            through the believed calibration, drawn from the seed.
+
+    Raises:
+        SpecError: an unknown error preset.
     """
+    model = error_preset(errors)
     from cablesort.sim.scene import sample_scene
 
     scene = sample_scene(seed)
@@ -175,7 +194,8 @@ def prepare_scene(seed: int, segmenter: Any = None, grasp: GraspCfg | None = Non
         masks = [seg == i for i in labels]
     else:
         masks = [i.mask for i in segmenter.predict(rgb)]
-    calib = Calibration(scene.camera.K, scene.camera.T_world_cam, 0.0)
+    draw = draw_errors(model, seed)
+    calib = draw.believed_calibration(scene.camera.K, scene.camera.T_world_cam, 0.0)
     st, plan = plan_image(rgb, masks, calib, grasp)
     target = -1
     if plan.ok:
@@ -184,7 +204,7 @@ def prepare_scene(seed: int, segmenter: Any = None, grasp: GraspCfg | None = Non
             if segmenter is None
             else true_cable(masks[plan.target], seg, scene.n_cables)
         )
-    return PreparedScene(seed, scene, state, rgb, seg, masks, st, plan, target)
+    return PreparedScene(seed, scene, state, rgb, seg, masks, st, plan, target, errors, draw, calib)
 
 
 def robot_world(prep: PreparedScene, robot: Any) -> Any:
@@ -246,6 +266,7 @@ def run_trial(
 
     cfg = cfg or TrialCfg()
     rec: dict[str, Any] = {"seed": prep.seed, "pad": cfg.pad, **{f: False for f in STAGES}}
+    rec["errors"], rec["error_draw"] = prep.errors, prep.error_draw.to_dict()
     plan, target = prep.plan, prep.target
     if not plan.ok:
         return {**rec, "failure": f"no_plan:{plan.reason}"}
@@ -255,14 +276,27 @@ def run_trial(
     shot = snapshot or (lambda stage, world: None)
     try:
         w = robot_world(prep, robot)
-        arms = DualArm(w, robot, seed=prep.seed)
+        arms = DualArm(w, robot, ft=error_preset(prep.errors).ft, seed=prep.seed)
         order = np.argsort(plan.xyz[:, 0])  # the left arm takes the point with smaller x
-        pts = {"left": plan.xyz[order[0]], "right": plan.xyz[order[1]]}
+        # where each gripper really goes when told the planned point: plus its TCP offset
+        planned = {"left": plan.xyz[order[0]], "right": plan.xyz[order[1]]}
+        tcp_err = prep.error_draw.tcp
+        pts = {a: p + tcp_err[a] for a, p in planned.items()}
         tans = {"left": plan.tangent[order[0]], "right": plan.tangent[order[1]]}
         before = [w.cable_vertices(i) for i in range(w.n_cables)]
         radius = prep.scene.cables[target].radius
         arms.approach(pts, tans, opening=2 * plan.radius + 0.012)
-        arms.descend({a: 0.001 for a in pts})
+        floor = prep.calib.table_z - cfg.descend_depth  # below the believed table
+        rec["touched"] = arms.descend({a: floor + tcp_err[a][2] for a in pts})
+        tcp = {a: w.data.site(f"{a}_tcp").xpos[:2] for a in pts}
+        axis = w.cable_vertices(target)[:, :2]
+        mm = lambda d: round(1000 * float(d), 2)  # noqa: E731
+        # horizontal distances, mm: the planned point from the true cable axis (perception and
+        # calibration), the gripper at closing from the planned point (TCP offset, tracking)
+        # and from the axis (both)
+        rec["plan_axis_mm"] = {a: mm(polyline_distance(axis, planned[a][:2])) for a in pts}
+        rec["exec_offset_mm"] = {a: mm(np.linalg.norm(tcp[a] - planned[a][:2])) for a in pts}
+        rec["axis_offset_mm"] = {a: mm(polyline_distance(axis, tcp[a])) for a in pts}
         arms.close()
         shot("grasp", w)
         rec["contacts_after_close"] = finger_contacts(w, target)

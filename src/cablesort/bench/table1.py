@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from cablesort.bench.stats import wilson
+from cablesort.error_model import error_preset
 from cablesort.errors import SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir
 from cablesort.pipeline import STAGES, TrialCfg, prepare_scene, run_trial
@@ -25,6 +26,7 @@ from cablesort.seeds import BENCH_SEED_START
 __all__ = [
     "PAPER_TABLE1",
     "summarize_table1",
+    "table1_stem",
     "bench_table1",
     "format_table1",
 ]
@@ -49,14 +51,28 @@ def _segmenter(masks: str, checkpoint: str | None) -> Any:
     return _SEGMENTERS[masks, checkpoint]
 
 
+def table1_stem(masks: str = "gt", errors: str = "realistic") -> str:
+    """File stem of a Table I run: ``table1``, plus ``.<masks>`` for a segmenter's masks and
+    ``.errors-<preset>`` for an error preset other than ``realistic``."""
+    return (
+        "table1"
+        + (f".{masks}" if masks != "gt" else "")
+        + (f".errors-{errors}" if errors != "realistic" else "")
+    )
+
+
 def _seed_job(
-    seed: int, pads: tuple[str, ...], masks: str = "gt", checkpoint: str | None = None
+    seed: int,
+    pads: tuple[str, ...],
+    masks: str = "gt",
+    checkpoint: str | None = None,
+    errors: str = "realistic",
 ) -> list[dict[str, Any]]:
     if masks != "gt":
         import torch
 
         torch.set_num_threads(1)  # one process per core
-    prep = prepare_scene(seed, _segmenter(masks, checkpoint))
+    prep = prepare_scene(seed, _segmenter(masks, checkpoint), errors=errors)
     out = []
     for pad in pads:
         r = run_trial(prep, TrialCfg(pad=pad))
@@ -75,20 +91,23 @@ def bench_table1(
     progress: bool = True,
     masks: str = "gt",
     checkpoint: str | None = None,
+    errors: str = "realistic",
 ) -> dict[str, Any]:
-    """Run (or resume) Table I; returns the summary also written to ``table1.summary.json``.
+    """Run (or resume) Table I; returns the summary also written to ``<stem>.summary.json``.
 
-    ``masks``: ``gt`` (oracle masks; ``table1.jsonl``, ``table1.summary.json``) or a registered
-    segmenter planned on from pixels (``table1.<masks>.jsonl``, ``table1.<masks>.summary.json``;
-    ``checkpoint``: its weights, default the shipped ones).
+    ``masks``: ``gt`` (oracle masks) or a registered segmenter planned on from pixels
+    (``checkpoint``: its weights, default the shipped ones). ``errors``: the perception-to-action
+    error preset (:mod:`cablesort.error_model`; the same draws for both pads). Files:
+    ``<stem>.jsonl`` and ``<stem>.summary.json`` with the stem of :func:`table1_stem`.
     """
     if trials < 1:
         raise SpecError("--trials", f"must be >= 1, got {trials}")
     if workers < 1:
         raise SpecError("--workers", f"must be >= 1, got {workers}")
-    _segmenter(masks, checkpoint)  # a missing model or checkpoint fails before any physics
+    error_preset(errors)  # an unknown preset, a missing model or checkpoint fail before physics
+    _segmenter(masks, checkpoint)
     root = ensure_writable_dir(out)
-    stem = "table1" if masks == "gt" else f"table1.{masks}"
+    stem = table1_stem(masks, errors)
     path = root / f"{stem}.jsonl"
     done: dict[tuple[int, str], dict[str, Any]] = {}
     if path.exists():
@@ -115,10 +134,10 @@ def bench_table1(
 
         if workers == 1:
             for s in todo:
-                write(_seed_job(s, pads, masks, checkpoint))
+                write(_seed_job(s, pads, masks, checkpoint, errors))
         else:
             with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-                futs = {pool.submit(_seed_job, s, pads, masks, checkpoint): s for s in todo}
+                futs = {pool.submit(_seed_job, s, pads, masks, checkpoint, errors): s for s in todo}
                 for fu in as_completed(futs):
                     try:
                         write(fu.result())
@@ -138,6 +157,7 @@ def bench_table1(
     summary = summarize_table1([done[(s, p)] for s in seeds for p in pads if (s, p) in done], pads)
     summary["hardware"] = f"{platform.machine()} CPU"
     summary["masks"] = masks
+    summary["errors"] = errors
     atomic_write_json(root / f"{stem}.summary.json", summary, indent=1)
     return summary
 
@@ -167,7 +187,8 @@ def summarize_table1(rows: list[dict[str, Any]], pads: tuple[str, ...]) -> dict[
 def format_table1(summary: dict[str, Any]) -> str:
     """Paper's Table I beside ours (with 95 % Wilson intervals)."""
     lines = [
-        f"Table I  (paper | ours [95% CI]; masks: {summary.get('masks', 'gt')})",
+        f"Table I  (paper | ours [95% CI]; masks: {summary.get('masks', 'gt')}, "
+        f"errors: {summary.get('errors', 'none')})",
         f"{'pad':<11}" + "".join(f"{k:>26}" for k in FLAGS),
     ]
     for pad in ("flat", "eagle_claw"):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 
 from cablesort.cli._flags import add_masks, add_model, add_out
+from cablesort.error_model import ERROR_PRESETS
 from cablesort.seeds import BENCH_SEED_START
 
 
@@ -25,6 +26,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     t1.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     add_masks(t1)
+    t1.add_argument(
+        "--errors",
+        default="realistic",
+        choices=sorted(ERROR_PRESETS),
+        help="perception-to-action errors: realistic (calibration, table height, TCP offset, "
+        "F/T noise; default) or none (the controller knows the truth: an ablation)",
+    )
     add_out(t1, "out/bench")
     t1.set_defaults(func=_table1)
 
@@ -73,7 +81,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _table1(a: argparse.Namespace) -> None:
-    from cablesort.bench.table1 import bench_table1, format_table1
+    from cablesort.bench.table1 import bench_table1, format_table1, table1_stem
 
     summary = bench_table1(
         a.out,
@@ -82,9 +90,10 @@ def _table1(a: argparse.Namespace) -> None:
         workers=a.workers,
         masks=a.masks,
         checkpoint=a.checkpoint,
+        errors=a.errors,
     )
     print(format_table1(summary))
-    stem = "table1" if a.masks == "gt" else f"table1.{a.masks}"
+    stem = table1_stem(a.masks, a.errors)
     print(f"-> {a.out}/{stem}.jsonl, {a.out}/{stem}.summary.json")
 
 

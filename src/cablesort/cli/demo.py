@@ -6,6 +6,7 @@ import argparse
 
 from cablesort.cli._flags import add_model, add_out
 from cablesort.cli.robot import PADS
+from cablesort.error_model import ERROR_PRESETS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -16,13 +17,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_out(p, "out/demo")
     p.add_argument("--pad", default="eagle_claw", choices=PADS, help="fingertip pad")
     add_model(p, "fastseg")
+    p.add_argument(
+        "--errors",
+        default="realistic",
+        choices=sorted(ERROR_PRESETS),
+        help="perception-to-action errors (default realistic; none: the controller is exact)",
+    )
     p.set_defaults(func=run)
 
 
 def run(a: argparse.Namespace) -> None:
     from cablesort.demo import run_demo
 
-    r = run_demo(a.seed, a.out, pad=a.pad, model=a.model, checkpoint=a.checkpoint)
+    r = run_demo(a.seed, a.out, pad=a.pad, model=a.model, checkpoint=a.checkpoint, errors=a.errors)
     t = r.get("trial", {})
     flags = ", ".join(f"{k} {'yes' if t.get(k) else 'no'}" for k in ("grasp", "lift", "move"))
     print(

@@ -212,22 +212,36 @@ class DualArm:
         self.move_to(high)
         return self.move_to(tg)
 
-    def descend(self, z_tip: dict[str, float]) -> MoveResult:
-        """Guarded descent: TCPs straight down until the fingertips reach ``z_tip`` (m) or a
-        wrist force change above the guard threshold (contact with the pile or the table)."""
-        bias = {a: self.wrench(a, noisy=False)[:3] for a in z_tip}
+    def descend(self, z_tip: dict[str, float], settle: float = 0.3) -> dict[str, bool]:
+        """Guarded descent, each arm on its own: its TCP goes straight down at the descend speed
+        until its fingertips reach ``z_tip`` (m) or its own wrist force (bias-compensated: the
+        bias is the mean of 10 readings before the move) changes by more than the guard
+        threshold, i.e. it touched the pile or the table; an arm that stopped holds there while
+        the other goes on.
+
+        Returns:
+            Per arm, whether its guard stopped it.
+        """
+        bias = {a: np.mean([self.wrench(a)[:3] for _ in range(10)], axis=0) for a in z_tip}
         tip_below_tcp = FINGER_TIP_Z - TCP_OFFSET
-        tg = {}
-        for a, z in z_tip.items():
-            p, R = self.ik.tcp(a)
-            tg[a] = (np.array([p[0], p[1], z + tip_below_tcp]), R)
-
-        def touched() -> bool:
-            return any(
-                np.linalg.norm(self.wrench(a)[:3] - bias[a]) > self.cfg.contact_force for a in z_tip
-            )
-
-        return self.move_to(tg, speed=self.cfg.descend_speed, guard=touched, settle=0.3)
+        start = {a: self.ik.tcp(a) for a in z_tip}
+        goal = {a: np.array([*start[a][0][:2], z + tip_below_tcp]) for a, z in z_tip.items()}
+        dist = max(float(np.linalg.norm(goal[a] - start[a][0])) for a in z_tip)
+        n = max(1, int(np.ceil(dist / self.cfg.descend_speed / self.cfg.control_dt)))
+        cmd = {a: start[a][0].copy() for a in z_tip}
+        touched = dict.fromkeys(z_tip, False)
+        for k in range(1, n + 1):
+            for a in z_tip:
+                if not touched[a]:
+                    cmd[a] = start[a][0] + (goal[a] - start[a][0]) * k / n
+            self._tick({a: (cmd[a], start[a][1]) for a in z_tip})
+            for a in z_tip:
+                force = np.linalg.norm(self.wrench(a)[:3] - bias[a])
+                touched[a] = touched[a] or bool(force > self.cfg.contact_force)
+            if all(touched.values()):
+                break
+        self.hold(settle)
+        return touched
 
     def close(self, arms: tuple[str, ...] = ARMS) -> None:
         """Close the jaws (the servo squeezes with the grip-force limit)."""
