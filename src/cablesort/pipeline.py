@@ -289,12 +289,12 @@ def run_trial(
         floor = prep.calib.table_z - cfg.descend_depth  # below the believed table
         rec["touched"] = arms.descend({a: floor + tcp_err[a][2] for a in pts})
         tcp = {a: w.data.site(f"{a}_tcp").xpos[:2] for a in pts}
-        axis = w.cable_vertices(target)[:, :2]
+        axis0, axis = before[target][:, :2], w.cable_vertices(target)[:, :2]
         mm = lambda d: round(1000 * float(d), 2)  # noqa: E731
-        # horizontal distances, mm: the planned point from the true cable axis (perception and
-        # calibration), the gripper at closing from the planned point (TCP offset, tracking)
-        # and from the axis (both)
-        rec["plan_axis_mm"] = {a: mm(polyline_distance(axis, planned[a][:2])) for a in pts}
+        # horizontal distances, mm: the planned point from the true cable axis of the settled
+        # pile (perception and calibration), the gripper at closing from the planned point (TCP
+        # offset, tracking) and from the cable's axis then (both, and the cable pushed aside)
+        rec["plan_axis_mm"] = {a: mm(polyline_distance(axis0, planned[a][:2])) for a in pts}
         rec["exec_offset_mm"] = {a: mm(np.linalg.norm(tcp[a] - planned[a][:2])) for a in pts}
         rec["axis_offset_mm"] = {a: mm(polyline_distance(axis, tcp[a])) for a in pts}
         arms.close()
