@@ -33,6 +33,7 @@ from scipy.spatial.transform import Rotation
 from cablesort.control.ft import FTCfg
 from cablesort.errors import SpecError
 from cablesort.grasp.calib import Calibration
+from cablesort.sim.robot import ARMS
 
 __all__ = ["ErrorModel", "ErrorDraw", "ERROR_PRESETS", "error_preset", "draw_errors"]
 
@@ -137,7 +138,7 @@ class ErrorDraw:
         }
 
 
-def draw_errors(model: ErrorModel, seed: int, arms: tuple[str, ...] = ("left", "right")):
+def draw_errors(model: ErrorModel, seed: int, arms: tuple[str, ...] = ARMS) -> ErrorDraw:
     """Sample one trial's errors from the scene seed (the same seed gives the same errors).
 
     Args:

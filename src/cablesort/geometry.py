@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["arc_length", "resample_polyline", "polyline_distance", "label_image"]
+__all__ = [
+    "arc_length",
+    "resample_polyline",
+    "closest_on_polyline",
+    "polyline_distance",
+    "label_image",
+]
 
 
 def arc_length(points: np.ndarray) -> np.ndarray:
@@ -39,14 +45,26 @@ def resample_polyline(
     return np.stack([np.interp(t, s, points[:, k]) for k in range(points.shape[1])], axis=1)
 
 
-def polyline_distance(points: np.ndarray, p: np.ndarray) -> float:
-    """Distance from ``p`` (d,) to the nearest point of the polyline ``points`` (n, d)."""
+def closest_on_polyline(points: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+    """The point of the polyline ``points`` (n, d) nearest to ``p`` (d,).
+
+    Returns:
+        (its distance from ``p``, its arc length along the polyline), in the points' units.
+    """
     points, p = np.asarray(points, float), np.asarray(p, float)
     if len(points) == 1:
-        return float(np.linalg.norm(points[0] - p))
+        return float(np.linalg.norm(points[0] - p)), 0.0
     a, seg = points[:-1], np.diff(points, axis=0)
-    t = np.clip(np.einsum("ij,ij->i", p - a, seg) / np.maximum((seg**2).sum(1), 1e-18), 0, 1)
-    return float(np.linalg.norm(a + t[:, None] * seg - p, axis=1).min())
+    L = np.linalg.norm(seg, axis=1)
+    t = np.clip(np.einsum("ij,ij->i", p - a, seg) / (L**2 + 1e-12), 0, 1)
+    d = np.linalg.norm(a + t[:, None] * seg - p, axis=1)
+    k = int(np.argmin(d))
+    return float(d[k]), float(np.r_[0.0, np.cumsum(L)][k] + t[k] * L[k])
+
+
+def polyline_distance(points: np.ndarray, p: np.ndarray) -> float:
+    """Distance from ``p`` (d,) to the nearest point of the polyline ``points`` (n, d)."""
+    return closest_on_polyline(points, p)[0]
 
 
 def label_image(masks: list[np.ndarray], shape: tuple[int, int]) -> np.ndarray:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from cablesort.geometry import arc_length
+from cablesort.geometry import arc_length, closest_on_polyline
 from cablesort.sim.robot import ARMS
 from cablesort.sim.world import World
 
@@ -74,12 +74,7 @@ def held_above_table(world: World, cable: int, radius: float, reach: float = 0.0
 
 def arc_position(verts: np.ndarray, point: np.ndarray) -> float:
     """Arc length (m) along a polyline of the point on it closest to ``point``."""
-    seg = np.diff(verts, axis=0)
-    L = np.linalg.norm(seg, axis=1)
-    t = np.clip(np.einsum("ij,ij->i", point - verts[:-1], seg) / (L**2 + 1e-12), 0, 1)
-    proj = verts[:-1] + t[:, None] * seg
-    k = int(np.argmin(np.linalg.norm(proj - point, axis=1)))
-    return float(np.r_[0.0, np.cumsum(L)][k] + t[k] * L[k])
+    return closest_on_polyline(verts, point)[1]
 
 
 def point_at_arc(verts: np.ndarray, s: float) -> np.ndarray:
