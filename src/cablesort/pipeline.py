@@ -215,7 +215,7 @@ def robot_world(prep: PreparedScene, robot: Any) -> Any:
     from cablesort.sim.world import World
 
     w = World(prep.scene, robot=robot)
-    arm0 = w.model.joint("left_shoulder_pan").id
+    arm0 = w.model.joint("left_shoulder_pan_joint").id
     nq_c, nv_c = int(w.model.jnt_qposadr[arm0]), int(w.model.jnt_dofadr[arm0])
     w.data.qpos[:nq_c] = prep.state.qpos[:nq_c]
     w.data.qvel[:nv_c] = prep.state.qvel[:nv_c]

@@ -11,7 +11,8 @@ import mujoco
 import numpy as np
 
 from cablesort.geometry import arc_length, closest_on_polyline
-from cablesort.sim.robot import ARMS
+from cablesort.sim.gripper import finger_geoms
+from cablesort.sim.robot import ARMS, gripper_prefix
 from cablesort.sim.world import World
 
 __all__ = [
@@ -31,7 +32,7 @@ TRAVEL_TOL = 0.01
 
 
 def _finger_geoms(model: mujoco.MjModel, arm: str, finger: str) -> set[int]:
-    names = [f"{arm}_pad_{finger}", f"{arm}_lip_{finger}"]
+    names = finger_geoms(gripper_prefix(arm), finger)
     return {
         model.geom(n).id
         for n in names

@@ -40,8 +40,8 @@ class WristFT:
 
     Args:
         model: The model.
-        prefix: Arm prefix (``left_``/``right_``); uses body ``{prefix}gripper`` and its
-            subtree and site ``{prefix}ft``.
+        prefix: Arm prefix (``left_``/``right_``); the sensor carries the arm's 2F-85 (body
+            ``{prefix}2f85_base_mount`` and its subtree) and reads in site ``{prefix}ft``.
         cfg: Noise.
         rng: Noise generator.
     """
@@ -56,7 +56,7 @@ class WristFT:
         self.model = model
         self.cfg = cfg or FTCfg()
         self.rng = rng or np.random.default_rng(0)
-        root = model.body(f"{prefix}gripper").id
+        root = model.body(f"{prefix}2f85_base_mount").id
         bodies = [b for b in range(model.nbody) if self._in_subtree(b, root)]
         self.geoms = np.zeros(model.ngeom, bool)
         for b in bodies:

@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from cablesort.errors import CableSortError
+from cablesort.sim.arm import LINK_BODIES
 from cablesort.sim.robot import ARMS, RobotCfg, arm_joint_names, robot_only_spec
 
 __all__ = ["IKCfg", "DualArmIK", "Unreachable"]
@@ -86,21 +87,25 @@ class DualArmIK:
         }
         self.posture = mink.PostureTask(self.model, cost=self.cfg.posture_cost)
         self.posture.set_target(q)
-        arm_geoms = {
-            arm: [
-                g
-                for g in range(self.model.ngeom)
-                if self.model.body(self.model.geom_bodyid[g]).name.startswith(arm)
-                and "base" not in self.model.body(self.model.geom_bodyid[g]).name
-                and "link1" not in self.model.body(self.model.geom_bodyid[g]).name
-            ]
-            for arm in ARMS
-        }
-        # arm links keep off the table; the gripper may touch it (guarded by the wrist force)
-        arm_links = {
-            arm: [g for g in gs if self.model.geom(g).name.startswith(f"{arm}_link")]
-            for arm, gs in arm_geoms.items()
-        }
+        m = self.model
+
+        def collision_geoms(arm: str, bodies: tuple[str, ...] | None) -> list[int]:
+            """Primitive (non-mesh) collision geoms of ``arm``, of the named bodies."""
+            out = []
+            for g in range(m.ngeom):
+                body = m.body(m.geom_bodyid[g]).name
+                if not body.startswith(f"{arm}_") or m.geom_contype[g] == 0:
+                    continue
+                if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+                    continue
+                if bodies is None or body[len(arm) + 1 :] in bodies:
+                    out.append(g)
+            return out
+
+        # the two arms keep apart (links and pads); the links above the shoulder keep off the
+        # table; the gripper may touch it (that is what the guarded descent is for)
+        arm_geoms = {arm: collision_geoms(arm, None) for arm in ARMS}
+        arm_links = {arm: collision_geoms(arm, LINK_BODIES[1:5]) for arm in ARMS}
         table = [self.model.geom("table").id]
         pairs = [(arm_geoms["left"], arm_geoms["right"])]
         pairs += [(arm_links[a], table) for a in ARMS]
@@ -115,11 +120,9 @@ class DualArmIK:
                 collision_detection_distance=self.cfg.collision_margin + 0.05,
             ),
         ]
-        self.finger_dofs = [
-            int(self.model.joint(f"{a}_{f}").dofadr[0])
-            for a in ARMS
-            for f in ("finger_a", "finger_b")
-        ]
+        arm_dofs = {int(self.model.joint(n).dofadr[0]) for a in ARMS for n in arm_joint_names(a)}
+        # the grippers' linkage joints are not the IK's to move
+        self.finger_dofs = [k for k in range(self.model.nv) if k not in arm_dofs]
 
     # --- state sync ----------------------------------------------------------------------
     def sync(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:

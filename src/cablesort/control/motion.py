@@ -16,8 +16,8 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from cablesort.control.ft import FTCfg, WristFT
 from cablesort.control.ik import DualArmIK, IKCfg, tcp_rotation
-from cablesort.sim.gripper import FINGER_TIP_Z, STROKE, TCP_OFFSET
-from cablesort.sim.robot import ARMS, RobotCfg, arm_joint_names
+from cablesort.sim.gripper import STROKE, ctrl_for_opening, opening_of, tip_depth
+from cablesort.sim.robot import ARMS, RobotCfg, arm_actuator_names, gripper_prefix
 from cablesort.sim.world import World
 
 __all__ = ["MotionCfg", "MoveResult", "DualArm"]
@@ -36,6 +36,8 @@ class MotionCfg:
         rot_speed: Max TCP rotation speed, rad/s.
         grip_speed: Jaw opening/closing speed, m/s (2F-85: 0.02..0.15).
         contact_force: Guard threshold on the bias-compensated wrist force, N.
+        touch_retract: After the guard fires the arm stops where it is and backs off this far
+            (m), so the jaws close without dragging the pads over the table.
         settle_tol: TCP tracking tolerance to call a move finished, m.
     """
 
@@ -45,6 +47,7 @@ class MotionCfg:
     rot_speed: float = 1.0
     grip_speed: float = 0.05
     contact_force: float = 2.0
+    touch_retract: float = 0.001
     settle_tol: float = 0.003
 
 
@@ -86,7 +89,7 @@ class DualArm:
         rng = np.random.default_rng(seed)
         self.ft = {a: WristFT(world.model, f"{a}_", ft, rng) for a in ARMS}
         self.n_sub = max(1, int(round(self.cfg.control_dt / world.model.opt.timestep)))
-        self.act = {a: [world.model.actuator(n).id for n in arm_joint_names(a)] for a in ARMS}
+        self.act = {a: [world.model.actuator(n).id for n in arm_actuator_names(a)] for a in ARMS}
         self.grip_act = {a: world.model.actuator(f"{a}_grip").id for a in ARMS}
         self.trace: list[tuple[float, np.ndarray, np.ndarray]] = []  # (t, F_left, F_right)
         self.record = False
@@ -103,9 +106,11 @@ class DualArm:
         return self.ft[arm].read(self.world.data, noisy)
 
     def opening(self, arm: str) -> float:
-        """Current jaw opening, m."""
-        d = self.world.data
-        return float(d.joint(f"{arm}_finger_a").qpos[0] + d.joint(f"{arm}_finger_b").qpos[0])
+        """Jaw opening (m) the driver joint's encoder reads: the pad faces' distance while the
+        jaws move freely; on an object the underactuated linkage lets the driver run on while the
+        pads stay put, so it then reads less than the pads' real distance."""
+        q = self.world.data.joint(f"{gripper_prefix(arm)}right_driver_joint").qpos[0]
+        return opening_of(float(q))
 
     # --- low level ------------------------------------------------------------------------
     def _tick(self, targets: dict[str, Pose]) -> None:
@@ -174,12 +179,12 @@ class DualArm:
     def grip(self, openings: dict[str, float], timeout: float = 2.0) -> None:
         """Move the jaws to the given openings (m) at the grip speed and wait until they stop."""
         d = self.world.data
-        start = {a: float(d.ctrl[self.grip_act[a]]) for a in openings}
+        start = {a: self.opening(a) for a in openings}
         dist = max(abs(o - start[a]) for a, o in openings.items())
         n = max(1, int(np.ceil(dist / self.cfg.grip_speed / self.cfg.control_dt)))
         for k in range(1, n + 1):
             for a, o in openings.items():
-                d.ctrl[self.grip_act[a]] = start[a] + (o - start[a]) * k / n
+                d.ctrl[self.grip_act[a]] = ctrl_for_opening(start[a] + (o - start[a]) * k / n)
             self._tick({})
         prev = {a: self.opening(a) for a in openings}
         for _ in range(int(timeout / self.cfg.control_dt)):
@@ -223,9 +228,12 @@ class DualArm:
             Per arm, whether its guard stopped it.
         """
         bias = {a: np.mean([self.wrench(a)[:3] for _ in range(10)], axis=0) for a in z_tip}
-        tip_below_tcp = FINGER_TIP_Z - TCP_OFFSET
         start = {a: self.ik.tcp(a) for a in z_tip}
-        goal = {a: np.array([*start[a][0][:2], z + tip_below_tcp]) for a, z in z_tip.items()}
+        # the fingertips are tip_depth(opening) beyond the TCP (the 2F-85 linkage's arc)
+        goal = {
+            a: np.array([*start[a][0][:2], z + tip_depth(self.opening(a))])
+            for a, z in z_tip.items()
+        }
         dist = max(float(np.linalg.norm(goal[a] - start[a][0])) for a in z_tip)
         n = max(1, int(np.ceil(dist / self.cfg.descend_speed / self.cfg.control_dt)))
         cmd = {a: start[a][0].copy() for a in z_tip}
@@ -237,10 +245,14 @@ class DualArm:
             self._tick({a: (cmd[a], start[a][1]) for a in z_tip})
             for a in z_tip:
                 force = np.linalg.norm(self.wrench(a)[:3] - bias[a])
-                touched[a] = touched[a] or bool(force > self.cfg.contact_force)
+                if not touched[a] and force > self.cfg.contact_force:
+                    # stop where the arm is (its encoders), backed off so the jaws close freely
+                    touched[a] = True
+                    cmd[a] = self.tcp(a)[0] + np.array([0.0, 0.0, self.cfg.touch_retract])
             if all(touched.values()):
                 break
-        self.hold(settle)
+        for _ in range(max(1, int(round(settle / self.cfg.control_dt)))):
+            self._tick({a: (cmd[a], start[a][1]) for a in z_tip})
         return touched
 
     def close(self, arms: tuple[str, ...] = ARMS) -> None:

@@ -14,7 +14,19 @@ import numpy as np
 
 from cablesort.errors import SpecError
 
-__all__ = ["CableSpec", "CableCfg", "sample_rest_shape", "sample_cable", "cable_mjcf"]
+CONTACT_PRIORITY = 2
+"""Contact priority of cables (and the table): above the gripper pads' 1, so a pad-cable
+contact takes the jacket's friction and stiffness, while cable-cable and cable-table contacts,
+of equal priority, combine as before (friction: the larger; direct solref: the stiffer)."""
+
+__all__ = [
+    "CONTACT_PRIORITY",
+    "CableSpec",
+    "CableCfg",
+    "sample_rest_shape",
+    "sample_cable",
+    "cable_mjcf",
+]
 
 
 @dataclass(frozen=True)
@@ -217,6 +229,7 @@ def cable_mjcf(
         f'<edge equality="true" solref="0.002 1"/>'
         f'<elasticity young="{cable.young:.6g}" poisson="0.35" damping="{damping:.6g}"/>'
         f'<contact condim="6" friction="{friction}" selfcollide="none" '
+        f'priority="{CONTACT_PRIORITY}" '
         f'solref="{contact_solref[0]:.6g} {contact_solref[1]:.6g}"/>'
         f"</flexcomp>"
     )

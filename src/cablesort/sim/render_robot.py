@@ -1,22 +1,35 @@
-"""Pictures of the gripper pads (the paper's Fig. 2)."""
+"""Pictures of the gripper pads on the real 2F-85 (the paper's Fig. 2)."""
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
 
-from cablesort.sim.gripper import FINGER_TIP_Z, GripperCfg, add_gripper
+from cablesort.sim.gripper import (
+    MOUNT_TO_TCP,
+    GripperCfg,
+    attach_gripper,
+    ctrl_for_opening,
+    jaw_table,
+)
 
 __all__ = ["render_pads"]
 
 
-def render_pads(pad: str, size: tuple[int, int] = (480, 480)) -> dict[str, np.ndarray]:
-    """Render a gripper with the given pad beside a 10 mm cable: side (along the jaw), front
-    (across it) and an under-view of the fingertips."""
+def render_pads(
+    pad: str, size: tuple[int, int] = (480, 480), opening: float = 0.016
+) -> dict[str, np.ndarray]:
+    """Render the 2F-85 with the given pad, pointing down, jaws at ``opening`` (m) around a
+    10 mm cable on the table: side (along the jaw), front (across it) and an under-view.
+
+    Returns:
+        Per view name, an (H, W, 3) uint8 image.
+    """
     from cablesort.sim.world import _ensure_headless_gl
 
     _ensure_headless_gl()
     spec = mujoco.MjSpec()
+    spec.option.gravity = [0.0, 0.0, 0.0]
     spec.visual.global_.offwidth, spec.visual.global_.offheight = size[1], size[0]
     spec.worldbody.add_light(pos=[0.3, -0.3, 0.6], dir=[-0.4, 0.4, -1.0])
     spec.visual.headlight.ambient = [0.45, 0.45, 0.45]
@@ -27,17 +40,22 @@ def render_pads(pad: str, size: tuple[int, int] = (480, 480)) -> dict[str, np.nd
     spec.worldbody.add_geom(
         type=mujoco.mjtGeom.mjGEOM_CAPSULE,
         size=[0.005, 0.06, 0],
-        pos=[0, 0.05, 0.005],
+        pos=[0, 0, 0.005],
         quat=[0.7071068, 0.7071068, 0, 0],
         rgba=[0.9, 0.3, 0.1, 1],
+        contype=0,
+        conaffinity=0,
     )
-    mount = spec.worldbody.add_body(pos=[0, 0, FINGER_TIP_Z + 0.001], quat=[0, 1, 0, 0])
-    add_gripper(spec, mount, "g_", GripperCfg(pad=pad))
+    _, o, depth = jaw_table()
+    tip = float(np.interp(opening, o[::-1], depth[::-1]))
+    # gripper pointing down, its fingertips 1 mm above the table at this opening
+    mount = spec.worldbody.add_frame(pos=[0, 0, 0.001 + tip + MOUNT_TO_TCP], quat=[0, 1, 0, 0])
+    attach_gripper(spec, "g_", GripperCfg(pad=pad), frame=mount)
     m = spec.compile()
     d = mujoco.MjData(m)
-    for f in ("g_finger_a", "g_finger_b"):
-        d.joint(f).qpos = 0.008
-    mujoco.mj_forward(m, d)
+    d.ctrl[0] = ctrl_for_opening(opening)
+    for _ in range(500):
+        mujoco.mj_step(m, d)
     out = {}
     with mujoco.Renderer(m, *size) as r:
         for view, (az, el) in {
@@ -46,8 +64,8 @@ def render_pads(pad: str, size: tuple[int, int] = (480, 480)) -> dict[str, np.nd
             "under": (60.0, 12.0),
         }.items():
             cam = mujoco.MjvCamera()
-            cam.lookat[:] = [0, 0, 0.012]
-            cam.distance, cam.azimuth, cam.elevation = 0.085, az, el
+            cam.lookat[:] = [0, 0, 0.025]
+            cam.distance, cam.azimuth, cam.elevation = 0.2, az, el
             r.update_scene(d, cam)
             out[view] = r.render().copy()
     return out

@@ -6,9 +6,13 @@ Physics choices (MuJoCo 4, measured on this project's scenes; see docs/physics.m
 - ``solver="Newton"``, ``tolerance=1e-6``: with ``impratio=100`` CG needs many more iterations;
   Newton is ~25 % cheaper per step on 5-rod piles (measured 1.34 vs 1.75 ms per 2 ms step),
   and 1e-6 instead of 1e-8 changes no settled state measurably while saving another ~5 %.
-- ``cone="elliptic"``, ``impratio=100``: frictional contacts behave as Coulomb friction. With
+- ``cone="elliptic"``, ``impratio=1000``: frictional contacts behave as Coulomb friction. With
   ``impratio=1`` piles creep at ~0.5 mm/s for seconds (soft friction); at 100 they settle to
-  < 0.1 mm/s, as real cables at rest do.
+  < 0.1 mm/s. A cable pinched in a gripper creeps too: pulled along its axis out of a 40 N
+  grip it slid from 39 N (2 N/s ramp) at 100 and at 54 N at 1000, against the Coulomb limit
+  2 mu F = 56 N (``tests/test_gripper.py``). Settled piles differ by < 0.2 mm between 100 and
+  1000, at the same cost per step. (MuJoCo's noslip solver, the other remedy, is not available
+  with the discrete integrator and flexes.)
 - ``condim=6`` with rolling/torsional friction on rods and table: without it a rod rolls forever.
 - Edge equality ``solref="0.002 1"``: rods stretch ~0.01 % instead of 3-4 %.
 - Contact ``solref="-300000 -1095"`` (direct stiffness, critically damped) on rods and table:
@@ -37,7 +41,7 @@ from cablesort.sim.appearance import (
     sample_table,
     table_texture,
 )
-from cablesort.sim.cable import CableCfg, CableSpec, cable_mjcf, sample_cable
+from cablesort.sim.cable import CONTACT_PRIORITY, CableCfg, CableSpec, cable_mjcf, sample_cable
 from cablesort.sim.camera import CameraSpec, look_at
 
 __all__ = ["SimCfg", "SceneCfg", "SceneSpec", "sample_scene", "build_mjspec", "CABLE_PREFIX"]
@@ -53,7 +57,7 @@ class SimCfg:
     timestep: float = 0.002
     solver: str = "Newton"
     tolerance: float = 1e-6
-    impratio: float = 100.0
+    impratio: float = 1000.0
     rolling_friction: tuple[float, float] = (0.005, 0.001)
     rod_damping: float = 0.002
     contact_solref: tuple[float, float] = (-300000.0, -1095.0)
@@ -353,6 +357,7 @@ def build_mjspec(scene: SceneSpec, robot: Any | None = None) -> mujoco.MjSpec:
         pos=[0.0, 0.0, -0.02],
         material="table_mat",
         condim=6,
+        priority=CONTACT_PRIORITY,
         friction=[scene.table.friction, rf, rr],
         solref=list(sim.contact_solref),
     )
