@@ -184,7 +184,7 @@ def test_both_pads_compile_and_render_differently():
 
     flat, claw = render_pads("flat", (96, 96)), render_pads("eagle_claw", (96, 96))
     for views in (flat, claw):
-        assert set(views) == {"side", "front", "under"}
+        assert set(views) == {"side", "front", "under", "tip"}
         assert all(v.shape == (96, 96, 3) and v.std() > 5 for v in views.values())
     assert np.abs(flat["side"].astype(int) - claw["side"].astype(int)).sum() > 0
 

@@ -89,15 +89,21 @@ class GripperCfg:
     Attributes:
         pad: ``flat`` or ``eagle_claw``.
         grip_force: Squeeze at each pad, N (2F-85: 20..235).
-        lip_length: Eagle-claw lip protrusion from the pad face, m.
+        lip_length: Eagle-claw lip protrusion from the pad face, m. Chosen on design seeds
+            1000-1029 (grasp / lift / move of the eagle claw, 30 scenes): 3 mm at 40 degrees
+            0.90 / 0.43 / 0.40, 3 mm at 60 0.90 / 0.43 / 0.43, 4 mm at 20 0.87 / 0.33 / 0.33,
+            2 mm at 40 0.90 / 0.57 / 0.53, 2 mm at 20 0.90 / 0.70 / 0.67, 1 mm at 40
+            0.90 / 0.83 / 0.83 (the flat pad: 0.90 / 0.87 / 0.87). Every lip made it worse; the
+            shortest lip that still reaches under a 5 mm cable's flank, 2 mm, at the best
+            angle is the default.
         lip_angle: Eagle-claw lip chamfer, degrees from the pad's tip plane.
         lip_thickness: Eagle-claw lip thickness, m.
     """
 
     pad: str = "flat"
     grip_force: float = 40.0
-    lip_length: float = 0.003
-    lip_angle: float = 40.0
+    lip_length: float = 0.002
+    lip_angle: float = 20.0
     lip_thickness: float = 0.002
 
     def validate(self) -> None:

@@ -20,7 +20,8 @@ def render_pads(
     pad: str, size: tuple[int, int] = (480, 480), opening: float = 0.016
 ) -> dict[str, np.ndarray]:
     """Render the 2F-85 with the given pad, pointing down, jaws at ``opening`` (m) around a
-    10 mm cable on the table: side (along the jaw), front (across it) and an under-view.
+    10 mm cable on the table: side (along the jaw), front (across it), an under-view and a
+    close-up of the fingertips.
 
     Returns:
         Per view name, an (H, W, 3) uint8 image.
@@ -45,6 +46,7 @@ def render_pads(
         rgba=[0.9, 0.3, 0.1, 1],
         contype=0,
         conaffinity=0,
+        group=1,
     )
     _, o, depth = jaw_table()
     tip = float(np.interp(opening, o[::-1], depth[::-1]))
@@ -58,14 +60,17 @@ def render_pads(
         mujoco.mj_step(m, d)
     out = {}
     with mujoco.Renderer(m, *size) as r:
-        for view, (az, el) in {
-            "side": (90.0, -5.0),
-            "front": (0.0, -5.0),
-            "under": (60.0, 12.0),
+        for view, (az, el, dist, z) in {
+            "side": (90.0, -5.0, 0.2, 0.025),
+            "front": (0.0, -5.0, 0.2, 0.025),
+            "under": (60.0, 12.0, 0.2, 0.025),
+            "tip": (90.0, 0.0, 0.05, 0.008),  # the fingertips close up, without the cable
         }.items():
             cam = mujoco.MjvCamera()
-            cam.lookat[:] = [0, 0, 0.025]
-            cam.distance, cam.azimuth, cam.elevation = 0.2, az, el
-            r.update_scene(d, cam)
+            cam.lookat[:] = [0, 0, z]
+            cam.distance, cam.azimuth, cam.elevation = dist, az, el
+            opt = mujoco.MjvOption()
+            opt.geomgroup[1] = view != "tip"
+            r.update_scene(d, cam, opt)
             out[view] = r.render().copy()
     return out
