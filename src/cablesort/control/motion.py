@@ -246,9 +246,11 @@ class DualArm:
             for a in z_tip:
                 force = np.linalg.norm(self.wrench(a)[:3] - bias[a])
                 if not touched[a] and force > self.cfg.contact_force:
-                    # stop where the arm is (its encoders), backed off so the jaws close freely
+                    # stop at the height the arm is at (its encoders), backed off so the jaws
+                    # close freely; horizontally it keeps the commanded line
                     touched[a] = True
-                    cmd[a] = self.tcp(a)[0] + np.array([0.0, 0.0, self.cfg.touch_retract])
+                    z = self.tcp(a)[0][2] + self.cfg.touch_retract
+                    cmd[a] = np.array([*start[a][0][:2], min(z, float(cmd[a][2]) + 0.01)])
             if all(touched.values()):
                 break
         for _ in range(max(1, int(round(settle / self.cfg.control_dt)))):
