@@ -131,3 +131,28 @@ def test_a_missed_grasp_counts_no_slip_and_summaries_say_the_denominator():
     assert s["grasp"] == pytest.approx(2 / 3, abs=1e-4)
     assert s["slip_disturb"] == 0.5  # 1 of the 2 held, not 1 of 3
     assert s["outcomes"] == {"grasp": 1, "ok": 2}
+
+
+def test_failure_reasons_name_the_first_thing_that_went_wrong():
+    from cablesort.pipeline import REASONS, TrialCfg, failure_reason
+
+    cfg = TrialCfg()
+    base = {"grasp": True, "lift": True, "move": True, "slip_mm": 2.0, "disturb_mm": 3.0}
+    cases = [
+        ({"grasp": False, "lift": False, "move": False}, "missed"),
+        (
+            {"lift": False, "move": False, "pinch_mm": {"left": 2.5, "right": 0.1}},
+            "pinched_above_equator",
+        ),
+        (
+            {"lift": False, "move": False, "pinch_mm": {"left": 0.2, "right": None}},
+            "slipped_on_lift",
+        ),
+        ({"move": False}, "slipped_on_move"),
+        ({"slip_mm": 12.0, "disturb_mm": 40.0}, "slipped_in_hand"),
+        ({"disturb_mm": 25.0}, "disturbed_neighbour"),
+        ({}, "ok"),
+    ]
+    for change, want in cases:
+        assert failure_reason({**base, **change}, cfg) == want
+    assert {w for _, w in cases} <= set(REASONS)

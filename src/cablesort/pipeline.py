@@ -38,6 +38,8 @@ __all__ = [
     "robot_world",
     "run_trial",
     "STAGES",
+    "REASONS",
+    "failure_reason",
 ]
 
 STAGES = ("grasp", "lift", "move", "slip_disturb")
@@ -256,6 +258,7 @@ def run_trial(
         held_points,
         holding,
         other_displacement,
+        pinch_height,
         travelled,
     )
     from cablesort.control.ik import Unreachable
@@ -269,9 +272,9 @@ def run_trial(
     rec["errors"], rec["error_draw"] = prep.errors, prep.error_draw.to_dict()
     plan, target = prep.plan, prep.target
     if not plan.ok:
-        return {**rec, "failure": f"no_plan:{plan.reason}"}
+        return {**rec, "failure": f"no_plan:{plan.reason}", "reason": "no_plan"}
     if target < 0:  # a segmenter's instance that shows no cable (table texture, shadow)
-        return {**rec, "failure": "target_not_a_cable"}
+        return {**rec, "failure": "target_not_a_cable", "reason": "target_not_a_cable"}
     robot = RobotCfg(gripper=GripperCfg(pad=cfg.pad))
     shot = snapshot or (lambda stage, world: None)
     try:
@@ -304,6 +307,11 @@ def run_trial(
         verts = w.cable_vertices(target)
         s0 = {a: arc_position(verts, w.data.site(f"{a}_tcp").xpos) for a in pts}
         held0 = held_points(w, target, s0)  # the cable's points in the jaws
+        # where the pads press on the cable: mean contact height above its axis there, mm
+        rec["pinch_mm"] = {
+            a: (None if (z := pinch_height(w, target, a)) is None else mm(z - held0[a][2]))
+            for a in pts
+        }
 
         def stage(name: str, key: str, delta: np.ndarray, start: dict, prev: bool):
             """Both TCPs by ``delta``; the stage's flag and where the held points are now."""
@@ -341,9 +349,55 @@ def run_trial(
             if rec["move"]
             else ("grasp" if not rec["grasp"] else "lift" if not rec["lift"] else "move")
         )
+        rec["reason"] = failure_reason(rec, cfg)
         w.close()
     except Unreachable as e:
         rec["failure"] = f"unreachable: {e}"
+        rec["reason"] = "unreachable"
     except SimulationUnstable as e:
         rec["failure"] = f"sim_unstable: {e}"
+        rec["reason"] = "sim_unstable"
     return rec
+
+
+PINCH_ABOVE_MM = 1.0
+"""A pad squeezing a cable from the side touches it at its axis height (``pinch_mm`` about 0);
+contacts more than this (mm) above the axis press on its upper flank."""
+
+REASONS = (
+    "ok",
+    "missed",
+    "pinched_above_equator",
+    "slipped_on_lift",
+    "slipped_on_move",
+    "slipped_in_hand",
+    "disturbed_neighbour",
+)
+"""Why a trial ended as it did, the first that applies (:func:`failure_reason`); a trial that
+never reached the robot has ``no_plan``, ``target_not_a_cable``, ``unreachable`` or
+``sim_unstable``."""
+
+
+def failure_reason(rec: dict[str, Any], cfg: TrialCfg) -> str:
+    """The reason behind a finished trial's flags (one of :data:`REASONS`):
+
+    ``missed``: some pad did not touch the cable after closing; ``pinched_above_equator``: held,
+    but the lift failed and a gripper had pressed on the cable above its axis
+    (``pinch_mm`` > :data:`PINCH_ABOVE_MM`: the squeeze pushes it out of the jaws);
+    ``slipped_on_lift`` / ``slipped_on_move``: held, then that stage failed; ``slipped_in_hand``: moved, but a held point
+    slid more than ``slip_max``; ``disturbed_neighbour``: moved, but another cable moved more than
+    ``disturb_max``; ``ok``: none of these.
+    """
+    if not rec["grasp"]:
+        return "missed"
+    if not rec["lift"]:
+        pinch = [v for v in (rec.get("pinch_mm") or {}).values() if v is not None]
+        above = pinch and max(pinch) > PINCH_ABOVE_MM
+        return "pinched_above_equator" if above else "slipped_on_lift"
+    if not rec["move"]:
+        return "slipped_on_move"
+    if (rec.get("slip_mm") or 0.0) > 1000 * cfg.slip_max:
+        return "slipped_in_hand"
+    if (rec.get("disturb_mm") or 0.0) > 1000 * cfg.disturb_max:
+        return "disturbed_neighbour"
+    return "ok"

@@ -165,7 +165,8 @@ def bench_table1(
 def summarize_table1(rows: list[dict[str, Any]], pads: tuple[str, ...]) -> dict[str, Any]:
     """Rates per pad with 95 % Wilson intervals. grasp, lift and move are over all trials;
     slip_disturb over the trials that held the cable (``n_held``): a cable never held cannot
-    slip. Also the count of each outcome (``ok`` or the failed stage)."""
+    slip. Also the count of each outcome (``ok`` or the failed stage) and of each reason
+    (:data:`cablesort.pipeline.REASONS`)."""
     summary: dict[str, Any] = {}
     for pad in pads:
         rs = [r for r in rows if r["pad"] == pad]
@@ -181,6 +182,10 @@ def summarize_table1(rows: list[dict[str, Any]], pads: tuple[str, ...]) -> dict[
             key = (r.get("failure") or "ok").split(":")[0]
             fails[key] = fails.get(key, 0) + 1
         summary[pad]["outcomes"] = fails
+        reasons: dict[str, int] = {}
+        for r in rs:
+            reasons[r.get("reason", "unknown")] = reasons.get(r.get("reason", "unknown"), 0) + 1
+        summary[pad]["reasons"] = reasons
     return summary
 
 
@@ -208,4 +213,5 @@ def format_table1(summary: dict[str, Any]) -> str:
     for pad in ("flat", "eagle_claw"):
         if pad in summary:
             lines.append(f"  {pad} outcomes: {summary[pad]['outcomes']}")
+            lines.append(f"  {pad} reasons: {summary[pad].get('reasons', {})}")
     return "\n".join(lines)

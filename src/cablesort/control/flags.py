@@ -19,6 +19,7 @@ __all__ = [
     "TRAVEL_TOL",
     "finger_contacts",
     "holding",
+    "pinch_height",
     "held_above_table",
     "arc_position",
     "point_at_arc",
@@ -55,6 +56,20 @@ def finger_contacts(world: World, cable: int) -> dict[str, bool]:
                 touching[k] = True
     out.update(touching)
     return out
+
+
+def pinch_height(world: World, cable: int, arm: str) -> float | None:
+    """Mean height (m, world z) of the contacts between ``arm``'s pads (or lips) and cable
+    ``cable``; None if they do not touch."""
+    m, d = world.model, world.data
+    geoms = _finger_geoms(m, arm, "a") | _finger_geoms(m, arm, "b")
+    zs = [
+        float(d.contact[i].pos[2])
+        for i in range(d.ncon)
+        if cable in (int(d.contact[i].flex[0]), int(d.contact[i].flex[1]))
+        and (int(d.contact[i].geom[0]) in geoms or int(d.contact[i].geom[1]) in geoms)
+    ]
+    return float(np.mean(zs)) if zs else None
 
 
 def holding(world: World, cable: int) -> bool:
