@@ -384,9 +384,10 @@ def failure_reason(rec: dict[str, Any], cfg: TrialCfg) -> str:
     ``missed``: some pad did not touch the cable after closing; ``pinched_above_equator``: held,
     but the lift failed and a gripper had pressed on the cable above its axis
     (``pinch_mm`` > :data:`PINCH_ABOVE_MM`: the squeeze pushes it out of the jaws);
-    ``slipped_on_lift`` / ``slipped_on_move``: held, then that stage failed; ``slipped_in_hand``: moved, but a held point
-    slid more than ``slip_max``; ``disturbed_neighbour``: moved, but another cable moved more than
-    ``disturb_max``; ``ok``: none of these.
+    ``slipped_on_lift`` / ``slipped_on_move``: held, then that stage failed;
+    ``slipped_in_hand``: moved, but a held point slid more than ``slip_max``;
+    ``disturbed_neighbour``: moved, but another cable moved more than ``disturb_max``; ``ok``:
+    none of these.
     """
     if not rec["grasp"]:
         return "missed"
