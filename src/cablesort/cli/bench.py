@@ -11,7 +11,9 @@ from cablesort.seeds import BENCH_SEED_START
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="benchmarks: table1, table2, structure, robustness, speed")
+    p = sub.add_parser(
+        "bench", help="benchmarks: table1, table2, structure, robustness, real, speed"
+    )
     bs = p.add_subparsers(dest="bench", required=True, metavar="BENCH")
 
     t1 = bs.add_parser("table1", help="Table I: both pads grasp, lift 10 cm, move 10 cm")
@@ -68,6 +70,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_out(rb, "out/bench")
     rb.set_defaults(func=_robustness)
 
+    rl = bs.add_parser("real", help="a segmenter on real photos with instance label maps")
+    rl.add_argument("--images", nargs="+", required=True, help="photo folder(s)")
+    rl.add_argument(
+        "--labels",
+        nargs="+",
+        required=True,
+        help="label-map folder(s), one per --images folder (PNG, 0 = background, k = cable k)",
+    )
+    add_model(rl, "fastseg")
+    rl.add_argument("--limit", type=int, default=None, help="at most N photos per folder")
+    rl.add_argument("--overlays", type=int, default=3, help="overlays per folder (default 3)")
+    add_out(rl, "out/bench")
+    rl.set_defaults(func=_real)
+
     ss = bs.add_parser("sim-speed", help="ms per physics step for 2-5 cables (one core)")
     ss.add_argument("--scenes", type=int, default=3, help="scenes per cable count (default 3)")
     ss.add_argument("--steps", type=int, default=500, help="steps per scene (default 500)")
@@ -105,6 +121,17 @@ def _table2(a: argparse.Namespace) -> None:
     models = [(n, a.checkpoint) for n in names]
     print(format_table2(bench_table2(a.data, a.out, models, limit=a.limit)))
     print(f"-> {a.out}/table2.summary.json")
+
+
+def _real(a: argparse.Namespace) -> None:
+    from cablesort.bench.real import bench_real, format_real
+
+    s = bench_real(
+        a.images, a.labels, a.out, a.model, a.checkpoint, limit=a.limit, overlays=a.overlays
+    )
+    tag = a.model.replace("+", "_")
+    print(format_real(s))
+    print(f"-> {a.out}/real.{tag}.json, {a.out}/real.{tag}.jsonl, {a.out}/real_overlays/")
 
 
 def _structure(a: argparse.Namespace) -> None:

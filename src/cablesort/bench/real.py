@@ -1,0 +1,179 @@
+"""``cablesort bench real``: a segmenter on real photographs with instance label maps.
+
+A label map is a PNG (uint8 or uint16) the size of its photo: 0 = background, k = cable k (the
+layout of the mBEST data set). Photos and label maps pair by file stem (``img7.jpg`` with
+``img7.png``). Scores as Table II (:mod:`cablesort.perception.metrics`: SemIoU, InstmIoU, F1
+matched per image), FPS of end-to-end ``predict`` at the photo's own size, per folder and
+pooled, and overlays (true | predicted) of the first ``overlays`` photos of each folder.
+
+Real photos are a measuring stick: never train or tune on them.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cablesort.errors import CableSortError, SpecError
+from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb
+
+__all__ = ["pair_photos", "read_labels", "bench_real", "format_real"]
+
+PHOTO_EXTS = (".jpg", ".jpeg", ".png")
+
+
+def pair_photos(images: Path, labels: Path) -> list[tuple[Path, Path]]:
+    """(photo, label map) pairs of two folders, by stem, sorted by name.
+
+    Raises:
+        SpecError: a folder is missing, or no photo has a label map.
+    """
+    for flag, d in (("--images", images), ("--labels", labels)):
+        if not Path(d).is_dir():
+            raise SpecError(flag, f"no such folder: {d}")
+    lab = {p.stem: p for p in Path(labels).glob("*.png")}
+    pairs = [
+        (p, lab[p.stem])
+        for p in sorted(Path(images).iterdir(), key=lambda q: (len(q.stem), q.stem))
+        if p.suffix.lower() in PHOTO_EXTS and p.stem in lab
+    ]
+    if not pairs:
+        raise SpecError("--labels", f"no photo in {images} has a label map in {labels}")
+    return pairs
+
+
+def read_labels(path: Path, shape: tuple[int, int]) -> list[np.ndarray]:
+    """The (H, W) bool masks of a label map, one per label value > 0.
+
+    Raises:
+        SpecError: unreadable, or not the photo's size.
+    """
+    import cv2
+
+    lab = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if lab is None:
+        raise SpecError(str(path), "not a readable label map")
+    if lab.ndim == 3:
+        lab = lab[..., 0]
+    if lab.shape != shape:
+        raise SpecError(str(path), f"label map is {lab.shape}, the photo {shape}")
+    return [lab == k for k in np.unique(lab) if k > 0]
+
+
+def _overlay(rgb: np.ndarray, masks: list[np.ndarray], title: str) -> np.ndarray:
+    from cablesort.viz import overlay_instances, put_title
+
+    seg = np.full(rgb.shape[:2], -1, np.int32)
+    for k, m in enumerate(masks):
+        seg[m & (seg < 0)] = k
+    out = np.ascontiguousarray(overlay_instances(rgb, seg))
+    put_title(out, title)
+    return out
+
+
+def bench_real(
+    images: list[str | Path],
+    labels: list[str | Path],
+    out: str | Path,
+    model: str = "fastseg",
+    checkpoint: str | None = None,
+    limit: int | None = None,
+    overlays: int = 3,
+) -> dict[str, Any]:
+    """Score one segmenter on folders of labelled photos.
+
+    Args:
+        images: Photo folders.
+        labels: Their label-map folders (same order).
+        out: Output folder: ``real.<model>.jsonl`` (one row per photo), ``real.<model>.json``
+            (per folder and pooled) and ``real_overlays/<folder>_<stem>.<model>.jpg``.
+        model: A registered segmenter (``NAME+split`` too).
+        checkpoint: Its checkpoint (default: the shipped one).
+        limit: At most this many photos per folder.
+        overlays: Overlays drawn per folder.
+
+    Returns:
+        The summary: per folder and ``all``: sem_iou, inst_miou, f1, fps, n_images.
+    """
+    from cablesort.io import write_jpg
+    from cablesort.perception.metrics import aggregate, score_image
+    from cablesort.perception.segmenter import get_segmenter
+    from cablesort.viz import grid
+
+    if len(images) != len(labels):
+        raise SpecError("--labels", f"{len(labels)} folders for {len(images)} --images folders")
+    sets = [
+        (Path(i), pair_photos(Path(i), Path(lb))[:limit])
+        for i, lb in zip(images, labels, strict=True)
+    ]
+    seg = get_segmenter(model, checkpoint)  # refuses a missing checkpoint before any work
+    root = ensure_writable_dir(out)
+    tag = model.replace("+", "_")
+    (root / "real_overlays").mkdir(exist_ok=True)
+    rows, summary = [], {}
+    pooled_scores, pooled_secs = [], []
+    with open(root / f"real.{tag}.jsonl", "w") as f:
+        for folder, pairs in sets:
+            name = folder.parent.name if folder.name == "images" else folder.name
+            scores, secs = [], []
+            for k, (photo, label) in enumerate(pairs):
+                row: dict[str, Any] = {"set": name, "image": photo.name}
+                try:
+                    rgb = read_rgb(photo)
+                    gt = read_labels(label, rgb.shape[:2])
+                    t0 = time.perf_counter()
+                    pred = [p.mask for p in seg.predict(rgb)]
+                    secs.append(time.perf_counter() - t0)
+                except CableSortError as e:  # a bad photo is a row, not the end of the run
+                    row["error"] = str(e)
+                    f.write(json.dumps(row) + "\n")
+                    continue
+                s = score_image(pred, gt)
+                scores.append(s)
+                row.update(
+                    n_true=len(gt),
+                    n_pred=len(pred),
+                    sem_iou=round(s.sem_iou, 4),
+                    inst_miou=round(float(np.mean(s.matched_ious)) if s.matched_ious else 1.0, 4),
+                )
+                rows.append(row)
+                f.write(json.dumps(row) + "\n")
+                if k < overlays:
+                    tile = grid([_overlay(rgb, gt, "true"), _overlay(rgb, pred, model)], cols=2)
+                    write_jpg(root / "real_overlays" / f"{name}_{photo.stem}.{tag}.jpg", tile)
+            if scores:
+                summary[name] = _row(aggregate(scores), secs)
+                pooled_scores += scores
+                pooled_secs += secs
+    if not pooled_scores:
+        raise SpecError("--images", "no photo could be scored (see the rows' errors)")
+    summary["all"] = _row(aggregate(pooled_scores), pooled_secs)
+    summary["model"] = model
+    atomic_write_json(root / f"real.{tag}.json", summary, indent=1)
+    return summary
+
+
+def _row(s: Any, secs: list[float]) -> dict[str, Any]:
+    return {
+        "sem_iou": round(s.sem_iou, 4),
+        "inst_miou": round(s.inst_miou, 4),
+        "f1": round(s.f1, 4),
+        "fps": round(1.0 / float(np.mean(secs[1:] or secs)), 2),
+        "n_images": len(secs),
+    }
+
+
+def format_real(summary: dict[str, Any]) -> str:
+    """One line per photo folder and the pooled row."""
+    lines = [f"real photos, {summary['model']}:   SemIoU  InstmIoU  F1     FPS    n"]
+    for k, s in summary.items():
+        if isinstance(s, dict):
+            lines.append(
+                f"  {k:<12} {s['sem_iou']:.3f}   {s['inst_miou']:.3f}    {s['f1']:.3f}  "
+                f"{s['fps']:5.1f}  {s['n_images']}"
+            )
+    return "\n".join(lines)
