@@ -31,6 +31,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=1, help="processes")
     p.add_argument("--width", type=int, default=640, help="image width, px")
     p.add_argument("--height", type=int, default=480, help="image height, px")
+    p.add_argument(
+        "--scenes",
+        default="classic",
+        choices=["classic", "rich"],
+        help="scene distribution: classic (the benchmarks' and the shipped models'; default) or "
+        "rich (adds self-crossing loops and same-colour cables)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -49,7 +56,13 @@ def run(a: argparse.Namespace) -> None:
         jobs.append((Path(a.out) / a.split, split_seeds(a.split, a.n, a.seed_start)))
     for out, seeds in jobs:
         rep = write_dataset(
-            out, seeds, workers=a.workers, width=a.width, height=a.height, progress=not a.quiet
+            out,
+            seeds,
+            workers=a.workers,
+            width=a.width,
+            height=a.height,
+            progress=not a.quiet,
+            scenes=a.scenes,
         )
         print(
             f"{out}: {rep.written} written, {rep.skipped} already done, "

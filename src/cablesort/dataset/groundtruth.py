@@ -13,7 +13,7 @@ import numpy as np
 from cablesort.geometry import resample_polyline
 from cablesort.sim.camera import CameraSpec
 
-__all__ = ["Centerline", "Crossing", "centerline", "find_crossings"]
+__all__ = ["Centerline", "Crossing", "SELF_MIN_ARC", "centerline", "find_crossings"]
 
 
 @dataclass(frozen=True)
@@ -114,8 +114,16 @@ def _spacing(line: Centerline) -> float:
     return float(np.linalg.norm(np.diff(line.xyz, axis=0), axis=1).sum() / (len(line.xyz) - 1))
 
 
+SELF_MIN_ARC = 0.04
+"""A cable crosses itself where two of its stretches at least this far apart along it (m)
+cross in the image."""
+
+
 def find_crossings(lines: list[Centerline], merge_px: float = 6.0) -> list[Crossing]:
-    """Crossings between every pair of projected centerlines.
+    """Crossings between every pair of projected centerlines, and of each with itself.
+
+    A self-crossing (a cable looping over itself) has ``over == under``: its two stretches at
+    least :data:`SELF_MIN_ARC` apart along the cable cross in the image, the higher one over.
 
     Args:
         lines: Centerlines, equally spaced in arc length.
@@ -126,10 +134,13 @@ def find_crossings(lines: list[Centerline], merge_px: float = 6.0) -> list[Cross
     """
     out: list[Crossing] = []
     for ia in range(len(lines)):
-        for ib in range(ia + 1, len(lines)):
+        for ib in range(ia, len(lines)):
             la, lb = lines[ia], lines[ib]
             da, db = _spacing(la), _spacing(lb)
             fa, fb = _segment_intersections(la.uv, lb.uv)  # fractional vertex indices
+            if ia == ib:  # each self-crossing appears twice (a with b, b with a): keep one
+                far = (fb - fa) * da >= SELF_MIN_ARC
+                fa, fb = fa[far], fb[far]
             kept: list[np.ndarray] = []
             for x, y in sorted(zip(fa, fb, strict=True)):
                 uv = _interp(la.uv, x)

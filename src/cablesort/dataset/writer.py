@@ -64,15 +64,17 @@ def _is_done(out: Path, seed: int) -> bool:
     return d.gt(seed).exists() or d.failed(seed).exists()
 
 
-def _make_one(seed: int, out: str, width: int, height: int) -> tuple[int, str | None]:
+def _make_one(
+    seed: int, out: str, width: int, height: int, scenes: str = "classic"
+) -> tuple[int, str | None]:
     """Worker: render one seed and write its files. Returns (seed, failure reason or None)."""
     from cablesort.dataset.sample import coco_annotations, gt_record, render_sample
     from cablesort.errors import SimulationUnstable
-    from cablesort.sim.scene import SceneCfg
+    from cablesort.sim.scene import scene_preset
 
     d = DatasetDir(out)
     try:
-        sample = render_sample(seed, SceneCfg(width=width, height=height))
+        sample = render_sample(seed, scene_preset(scenes, width, height))
     except SimulationUnstable as e:
         atomic_write_json(
             d.failed(seed),
@@ -121,6 +123,7 @@ def write_dataset(
     width: int = 640,
     height: int = 480,
     progress: bool = True,
+    scenes: str = "classic",
 ) -> DatasetReport:
     """Render every seed not yet finished in ``out`` and rebuild ``annotations.json``.
 
@@ -131,6 +134,8 @@ def write_dataset(
         width: Image width, px.
         height: Image height, px.
         progress: Show a progress bar.
+        scenes: Scene distribution (:data:`cablesort.sim.scene.SCENE_PRESETS`); recorded in
+            ``out/scenes.json``, and a folder refuses seeds of another distribution.
 
     Raises:
         OutputError: ``out`` cannot be written.
@@ -140,7 +145,14 @@ def write_dataset(
         raise SpecError("--workers", f"must be >= 1, got {workers}")
     if not (16 <= width <= 8192 and 16 <= height <= 8192):
         raise SpecError("--width/--height", f"must be in [16, 8192] px, got {width}x{height}")
+    from cablesort.sim.scene import scene_preset
+
+    scene_preset(scenes)  # an unknown name fails before any work
     root = ensure_writable_dir(out)
+    meta = root / "scenes.json"
+    if meta.is_file() and json.loads(meta.read_text()).get("scenes") != scenes:
+        raise SpecError("--scenes", f"{root} holds {meta.read_text().strip()}, not {scenes!r}")
+    atomic_write_json(meta, {"scenes": scenes})
     for sub in DatasetDir.SUBDIRS:
         (root / sub).mkdir(exist_ok=True)
     seeds = list(dict.fromkeys(int(s) for s in seeds))
@@ -154,14 +166,14 @@ def write_dataset(
     try:
         if workers == 1 or len(todo) <= 1:
             for s in todo:
-                _, err = _make_one(s, str(root), width, height)
+                _, err = _make_one(s, str(root), width, height, scenes)
                 if err:
                     failed[s] = err
                 bar.update()
         else:
             ctx = mp.get_context("spawn")
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futs = [pool.submit(_make_one, s, str(root), width, height) for s in todo]
+                futs = [pool.submit(_make_one, s, str(root), width, height, scenes) for s in todo]
                 for f in as_completed(futs):
                     try:
                         s, err = f.result()

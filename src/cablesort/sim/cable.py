@@ -22,6 +22,8 @@ of equal priority, combine as before (friction: the larger; direct solref: the s
 __all__ = [
     "CONTACT_PRIORITY",
     "CableSpec",
+    "self_crossings",
+    "sample_loop_shape",
     "CableCfg",
     "sample_rest_shape",
     "sample_cable",
@@ -44,6 +46,12 @@ class CableCfg:
             cable; 20 mm cost 25 % more per step for no visible change in settled shapes.
         curvature_bias: Std of the constant "memory" curvature, 1/m.
         curvature_wave: Std of the first Fourier mode of the curvature, 1/m (mode k gets 1/k of it).
+        loop_prob: Probability that a cable is drawn with a loop that crosses itself (then its
+            flex self-collides, about 15 % more per step for that cable). 0 in the classic
+            scenes (benchmarks); see :data:`cablesort.sim.scene.SCENE_PRESETS`.
+        loop_radius: Radius range of such a loop, m.
+        loop_spacing: Rest length of one rod element of a looped cable, m (finer than
+            ``vertex_spacing`` so a loop is round, not a hexagon).
     """
 
     length: tuple[float, float] = (0.35, 0.70)
@@ -54,6 +62,9 @@ class CableCfg:
     vertex_spacing: float = 0.025
     curvature_bias: float = 4.0
     curvature_wave: float = 10.0
+    loop_prob: float = 0.0
+    loop_radius: tuple[float, float] = (0.035, 0.06)
+    loop_spacing: float = 0.015
 
 
 @dataclass(frozen=True)
@@ -69,6 +80,7 @@ class CableSpec:
         rgba: Colour, 4 floats in [0, 1].
         points: (n, 3) rest-shape vertices in world coordinates, m; consecutive distances equal
             ``length / (n - 1)``.
+        self_collide: The rod collides with itself (a cable that crosses itself).
     """
 
     length: float
@@ -78,6 +90,7 @@ class CableSpec:
     friction: float
     rgba: tuple[float, float, float, float]
     points: np.ndarray = field(repr=False)
+    self_collide: bool = False
 
     @property
     def radius(self) -> float:
@@ -164,8 +177,66 @@ def sample_rest_shape(
     return np.c_[s - s.mean(), np.zeros(n)]  # straight fallback; never self-intersects
 
 
+def _segments_cross(p1, p2, q1, q2) -> bool:
+    def side(a, b, c):
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+    return side(p1, p2, q1) * side(p1, p2, q2) < 0 and side(q1, q2, p1) * side(q1, q2, p2) < 0
+
+
+def self_crossings(xy: np.ndarray, skip: int = 2) -> list[tuple[int, int]]:
+    """Edge pairs ``(i, j)``, ``j >= i + skip``, of a polyline (n, 2) that cross each other."""
+    n = len(xy)
+    return [
+        (i, j)
+        for i in range(n - 1)
+        for j in range(i + skip, n - 1)
+        if _segments_cross(xy[i], xy[i + 1], xy[j], xy[j + 1])
+    ]
+
+
+def sample_loop_shape(
+    length: float, n: int, diameter: float, cfg: CableCfg, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """A curve that crosses itself once through a loop, with the strand that passes second
+    raised over the first at the crossing.
+
+    The curvature is a gentle random background plus one loop (a full turn of radius drawn
+    from ``cfg.loop_radius``) placed at random along the arc; shapes that cross themselves
+    other than once are redrawn.
+
+    Returns:
+        (n, 2) vertex positions centred on their mean, m, and (n,) height offsets of the rod
+        axis above the lowest strand, m (the upper strand rests one diameter higher).
+    """
+    s = np.linspace(0.0, length, n)
+    ds = length / (n - 1)
+    for _ in range(50):
+        radius = rng.uniform(*cfg.loop_radius)
+        turn = 2 * np.pi * radius * rng.uniform(1.05, 1.25)  # arc of the loop, a bit over 2 pi
+        start = rng.uniform(0.1, 0.9) * max(length - turn, 1e-6)
+        kappa = rng.normal(0.0, 0.5 * cfg.curvature_bias) + 0.3 * cfg.curvature_wave * np.sin(
+            2 * np.pi * s / length + rng.uniform(0, 2 * np.pi)
+        )
+        kappa = kappa + np.where((s >= start) & (s < start + turn), rng.choice([-1, 1]) / radius, 0)
+        heading = rng.uniform(0, 2 * np.pi) + np.concatenate([[0.0], np.cumsum(kappa[:-1] * ds)])
+        xy = np.zeros((n, 2))
+        xy[1:] = np.cumsum(np.c_[np.cos(heading[:-1]), np.sin(heading[:-1])] * ds, axis=0)
+        cross = self_crossings(xy)
+        if len(cross) == 1:
+            (_, j), dz = cross[0], np.zeros(n)
+            k = np.arange(n)
+            dz += 1.1 * diameter * np.exp(-((k - j - 0.5) ** 2) / (2 * 1.5**2))
+            return xy - xy.mean(axis=0), dz
+    return np.c_[s - s.mean(), np.zeros(n)], np.zeros(n)  # straight fallback
+
+
 def sample_cable(
-    cfg: CableCfg, rng: np.random.Generator, centre_xy: np.ndarray, z: float
+    cfg: CableCfg,
+    rng: np.random.Generator,
+    centre_xy: np.ndarray,
+    z: float,
+    extra: np.random.Generator | None = None,
 ) -> CableSpec:
     """Draw one random cable whose rest shape is centred at ``centre_xy`` at height ``z``.
 
@@ -174,6 +245,9 @@ def sample_cable(
         rng: Random generator.
         centre_xy: (2,) centroid of the rest shape in the world, m.
         z: Height of the rod axis, m.
+        extra: Generator of the optional scene kinds (a self-crossing loop with probability
+            ``cfg.loop_prob``); kept apart from ``rng`` so that scenes without them are drawn
+            exactly as before.
     """
     length = float(rng.uniform(*cfg.length))
     diameter = float(rng.uniform(*cfg.diameter))
@@ -183,8 +257,18 @@ def sample_cable(
     hsv_rgb = _random_cable_colour(rng)
     n = max(8, int(round(length / cfg.vertex_spacing)) + 1)
     xy = sample_rest_shape(length, n, diameter, cfg, rng) + np.asarray(centre_xy, float)
-    points = np.c_[xy, np.full(n, z)]
-    return CableSpec(length, diameter, young, density, friction, (*hsv_rgb, 1.0), points)
+    dz, loop = np.zeros(n), False
+    if extra is not None and cfg.loop_prob > 0 and extra.uniform() < cfg.loop_prob:
+        n_loop = max(8, int(round(length / cfg.loop_spacing)) + 1)
+        shape, dz = sample_loop_shape(length, n_loop, diameter, cfg, extra)
+        if dz.any():
+            xy, loop = shape + np.asarray(centre_xy, float), True
+        else:
+            dz = np.zeros(n)
+    points = np.c_[xy, z + dz]
+    return CableSpec(
+        length, diameter, young, density, friction, (*hsv_rgb, 1.0), points, self_collide=loop
+    )
 
 
 def _random_cable_colour(rng: np.random.Generator) -> tuple[float, float, float]:
@@ -221,6 +305,7 @@ def cable_mjcf(
         The XML element as a string.
     """
     pts = " ".join(f"{v:.6f}" for v in np.asarray(cable.points).ravel())
+    selfcollide = "auto" if cable.self_collide else "none"
     rgba = " ".join(f"{c:.4f}" for c in cable.rgba)
     friction = f"{cable.friction:.4f} {rolling[0]:.5f} {rolling[1]:.5f}"
     return (
@@ -228,7 +313,7 @@ def cable_mjcf(
         f'mass="{cable.mass:.6f}" point="{pts}" rgba="{rgba}">'
         f'<edge equality="true" solref="0.002 1"/>'
         f'<elasticity young="{cable.young:.6g}" poisson="0.35" damping="{damping:.6g}"/>'
-        f'<contact condim="6" friction="{friction}" selfcollide="none" '
+        f'<contact condim="6" friction="{friction}" selfcollide="{selfcollide}" '
         f'priority="{CONTACT_PRIORITY}" '
         f'solref="{contact_solref[0]:.6g} {contact_solref[1]:.6g}"/>'
         f"</flexcomp>"

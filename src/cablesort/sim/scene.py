@@ -44,7 +44,16 @@ from cablesort.sim.appearance import (
 from cablesort.sim.cable import CONTACT_PRIORITY, CableCfg, CableSpec, cable_mjcf, sample_cable
 from cablesort.sim.camera import CameraSpec, look_at
 
-__all__ = ["SimCfg", "SceneCfg", "SceneSpec", "sample_scene", "build_mjspec", "CABLE_PREFIX"]
+__all__ = [
+    "SCENE_PRESETS",
+    "scene_preset",
+    "SimCfg",
+    "SceneCfg",
+    "SceneSpec",
+    "sample_scene",
+    "build_mjspec",
+    "CABLE_PREFIX",
+]
 
 CABLE_PREFIX = "cable"
 MAX_CABLES = 12
@@ -91,6 +100,9 @@ class SceneCfg:
         gamma: Sensor gamma range.
         noise_std: Pixel noise std range, 8-bit levels.
         drop_gap: Vertical clearance between stacked rest shapes before settling, m.
+        same_colour_prob: Probability that two cables of a scene (or all of them) share one
+            jacket colour (black, white, grey or any hue; a little shade jitter each).
+            0 in the classic scenes.
     """
 
     n_cables: tuple[int, int] = (2, 5)
@@ -107,6 +119,16 @@ class SceneCfg:
     gamma: tuple[float, float] = (0.85, 1.2)
     noise_std: tuple[float, float] = (0.0, 5.0)
     drop_gap: float = 0.003
+    same_colour_prob: float = 0.0
+
+
+SCENE_PRESETS: dict[str, SceneCfg] = {
+    "classic": SceneCfg(),
+    "rich": SceneCfg(cable=CableCfg(loop_prob=0.3), same_colour_prob=0.3),
+}
+"""Scene distributions. ``classic``: every benchmark and the shipped models' training data.
+``rich`` adds what real piles have and ``classic`` lacks: cables that cross themselves through
+a loop (30 % of cables) and scenes where two or all cables share a colour (30 %)."""
 
 
 @dataclass(frozen=True)
@@ -226,6 +248,30 @@ def _to_jsonable(x: Any) -> Any:
     return x
 
 
+def scene_preset(name: str, width: int = 640, height: int = 480) -> SceneCfg:
+    """The named scene distribution (:data:`SCENE_PRESETS`) at an image size.
+
+    Raises:
+        SpecError: an unknown name.
+    """
+    if name not in SCENE_PRESETS:
+        raise SpecError("--scenes", f"unknown preset {name!r}; one of {sorted(SCENE_PRESETS)}")
+    return dataclasses.replace(SCENE_PRESETS[name], width=width, height=height)
+
+
+def _share_colour(cables: list[CableSpec], rng: np.random.Generator) -> list[CableSpec]:
+    """Give two cables (or, one time in three, all) the colour of one of them, each shade
+    jittered by a few percent."""
+    idx = rng.permutation(len(cables))
+    group = idx if rng.uniform() < 1 / 3 else idx[:2]
+    base = np.array(cables[int(group[0])].rgba[:3])
+    out = list(cables)
+    for k in group:
+        rgb = np.clip(base * rng.uniform(0.93, 1.07) + rng.normal(0, 0.01, 3), 0, 1)
+        out[int(k)] = dataclasses.replace(out[int(k)], rgba=(*map(float, rgb), 1.0))
+    return out
+
+
 def sample_scene(seed: int, cfg: SceneCfg | None = None) -> SceneSpec:
     """Draw a random stacked-cable scene.
 
@@ -247,6 +293,9 @@ def sample_scene(seed: int, cfg: SceneCfg | None = None) -> SceneSpec:
     if lo < 1 or hi < lo:
         raise SpecError("n_cables", f"need 1 <= min <= max, got {cfg.n_cables!r}")
     rng = np.random.default_rng(int(seed))
+    # the optional scene kinds draw from their own stream, so that a scene without them is
+    # drawn exactly as it always was
+    extra = np.random.default_rng([int(seed), 0x51])
     n = int(rng.integers(lo, hi + 1))
     cables: list[CableSpec] = []
     z_top = 0.0  # top of the stack so far
@@ -255,16 +304,18 @@ def sample_scene(seed: int, cfg: SceneCfg | None = None) -> SceneSpec:
         rad = np.sqrt(rng.uniform()) * cfg.pile_radius
         ang = rng.uniform(0, 2 * np.pi)
         centre = np.array([rad * np.cos(ang), rad * np.sin(ang)])
-        probe = sample_cable(cfg.cable, rng, centre, 0.0)
+        probe = sample_cable(cfg.cable, rng, centre, 0.0, extra)
         z = (z_top + r_prev + probe.radius + cfg.drop_gap) if cables else probe.radius + 0.001
         # keep the rest shape on the table: shift it back inside if needed
         pts = probe.points.copy()
-        pts[:, 2] = z
+        pts[:, 2] += z
         half = np.asarray(cfg.table_size) - 0.03
         over = np.maximum(np.abs(pts[:, :2]).max(axis=0) - half, 0)
         pts[:, :2] -= np.sign(pts[:, :2].mean(axis=0)) * over
         cables.append(dataclasses.replace(probe, points=pts))
-        z_top, r_prev = z, probe.radius
+        z_top, r_prev = float(pts[:, 2].max()), probe.radius
+    if len(cables) > 1 and cfg.same_colour_prob > 0 and extra.uniform() < cfg.same_colour_prob:
+        cables = _share_colour(cables, extra)
 
     tilt = np.deg2rad(rng.uniform(0, cfg.cam_tilt))
     tilt_dir = rng.uniform(0, 2 * np.pi)
