@@ -119,6 +119,37 @@ class JunctionSplit:
         return split_instances(self.inner.predict(rgb))
 
 
+class GeometricMerge:
+    """Any :class:`Segmenter` whose fragments of one cable are merged by geometric continuation
+    through crossings, gated by colour (:mod:`cablesort.structure.continuation`; named
+    ``<name>+geo``)."""
+
+    def __init__(self, inner: Segmenter, cfg: object | None = None) -> None:
+        from cablesort.structure.continuation import ContinuationCfg
+
+        self.inner = inner
+        self.cfg = cfg or ContinuationCfg()
+        self.name = f"{inner.name}+geo"
+
+    def predict(self, rgb: np.ndarray) -> list[Instance]:
+        """Instances of an (H, W, 3) uint8 RGB image, fragments of one cable merged."""
+        from cablesort.structure.continuation import merge_along_chains
+
+        inst = self.inner.predict(rgb)
+        groups = merge_along_chains(rgb, [i.mask for i in inst], self.cfg)
+        return [
+            Instance(
+                np.logical_or.reduce([inst[k].mask for k in g]),
+                max(inst[k].score for k in g),
+                inst[g[0]].label,
+            )
+            for g in groups
+        ]
+
+
+WRAPPERS = {"split": JunctionSplit, "geo": GeometricMerge}
+"""Post-steps any registered segmenter can take, as ``<name>+<suffix>``."""
+
 _REGISTRY: dict[str, Callable[[Path | None], Segmenter]] = {}
 
 
@@ -172,23 +203,27 @@ def _load_builtin() -> None:
 
 
 def get_segmenter(name: str, checkpoint: str | Path | None = None) -> Segmenter:
-    """Build a registered segmenter; ``<name>+split`` wraps it in :class:`JunctionSplit`.
+    """Build a registered segmenter; ``<name>+split`` wraps it in :class:`JunctionSplit`,
+    ``<name>+geo`` in :class:`GeometricMerge` (see :data:`WRAPPERS`).
 
     Raises:
         SpecError: unknown name (listing the valid ones) or a missing checkpoint.
     """
     _load_builtin()
     base, plus, suffix = name.partition("+")
-    if plus and suffix != "split":
+    if plus and suffix not in WRAPPERS:
         raise SpecError(
-            "--model", f"unknown model suffix {'+' + suffix!r}; the one there is: +split"
+            "--model",
+            f"unknown model suffix {'+' + suffix!r}; there are: "
+            + ", ".join(f"+{k}" for k in WRAPPERS),
         )
     if base not in _REGISTRY:
         raise SpecError(
             "--model",
-            f"unknown model {base!r}; registered: {sorted(_REGISTRY)} (each also as <name>+split)",
+            f"unknown model {base!r}; registered: {sorted(_REGISTRY)} (each also as <name>+split, "
+            "<name>+geo)",
         )
     if checkpoint is not None and not Path(checkpoint).is_file():
         raise SpecError("--checkpoint", f"no such file: {checkpoint}")
     seg = _REGISTRY[base](Path(checkpoint) if checkpoint else None)
-    return JunctionSplit(seg) if plus else seg
+    return WRAPPERS[suffix](seg) if plus else seg

@@ -1,0 +1,53 @@
+"""Geometric continuation: fragments of one looping cable merge, two crossing cables of one
+colour stay apart."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from cablesort.structure.continuation import geometric_chains, merge_along_chains
+
+H, W = 360, 480
+
+
+def _thick(poly: np.ndarray, width: int = 9) -> np.ndarray:
+    img = np.zeros((H, W), np.uint8)
+    cv2.polylines(img, [np.rint(poly).astype(np.int32)], False, 1, width, cv2.LINE_AA)
+    return img > 0
+
+
+def _figure_eight(n: int = 400) -> np.ndarray:
+    t = np.linspace(0.15, 2 * np.pi - 0.15, n)  # open ends, one self-crossing in the middle
+    return np.c_[W / 2 + 150 * np.sin(t), H / 2 + 110 * np.sin(t) * np.cos(t)]
+
+
+def test_a_figure_eight_cut_into_fragments_is_merged_into_one_cable():
+    poly = _figure_eight()
+    whole = _thick(poly)
+    # a learned embedding's kind of error: the cable in three pieces, cut at arbitrary points
+    cuts = [0, 130, 260, len(poly)]
+    frags = [_thick(poly[a : b + 1]) & whole for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+    rgb = np.zeros((H, W, 3), np.uint8)
+    rgb[whole] = (200, 60, 40)
+    assert len(geometric_chains([whole])) == 1  # the skeleton's chain runs through its crossing
+    groups = merge_along_chains(rgb, frags)
+    assert sorted(map(sorted, groups)) == [[0, 1, 2]]
+
+
+def test_two_crossing_cables_of_one_colour_stay_two():
+    a = _thick(np.array([[60, 60], [420, 300]], float))
+    b = _thick(np.array([[60, 300], [420, 60]], float))
+    rgb = np.zeros((H, W, 3), np.uint8)
+    rgb[a | b] = (30, 30, 30)  # both black
+    inst = [a, b & ~a]
+    assert len(geometric_chains(inst)) == 2
+    assert sorted(map(sorted, merge_along_chains(rgb, inst))) == [[0], [1]]
+
+
+def test_pieces_of_different_colours_on_one_chain_are_not_merged():
+    poly = _figure_eight()
+    first, second = _thick(poly[:200]), _thick(poly[199:]) & ~_thick(poly[:200])
+    rgb = np.zeros((H, W, 3), np.uint8)
+    rgb[first], rgb[second] = (220, 40, 40), (40, 60, 220)
+    assert sorted(map(sorted, merge_along_chains(rgb, [first, second]))) == [[0], [1]]
