@@ -291,6 +291,8 @@ def cable_mjcf(
     rolling: tuple[float, float],
     damping: float,
     contact_solref: tuple[float, float],
+    edge_solref: tuple[float, float] = (0.002, 1.0),
+    edge_solimp: tuple[float, float, float] | None = None,
 ) -> str:
     """MJCF ``<flexcomp>`` element of one cable.
 
@@ -300,18 +302,24 @@ def cable_mjcf(
         rolling: (torsional, rolling) friction coefficients, m.
         damping: Rayleigh damping of the rod elasticity, s.
         contact_solref: Contact ``solref`` of the jacket (see :class:`cablesort.sim.SimCfg`).
+        edge_solref: ``solref`` of the edge-length equality.
+        edge_solimp: Its ``solimp`` (None: MuJoCo's default).
 
     Returns:
         The XML element as a string.
     """
     pts = " ".join(f"{v:.6f}" for v in np.asarray(cable.points).ravel())
     selfcollide = "auto" if cable.self_collide else "none"
+    imp = (
+        "" if edge_solimp is None else ' solimp="' + " ".join(f"{v:.8g}" for v in edge_solimp) + '"'
+    )
+
     rgba = " ".join(f"{c:.4f}" for c in cable.rgba)
     friction = f"{cable.friction:.4f} {rolling[0]:.5f} {rolling[1]:.5f}"
     return (
         f'<flexcomp name="{name}" type="direct" dim="1" radius="{cable.radius:.6f}" '
         f'mass="{cable.mass:.6f}" point="{pts}" rgba="{rgba}">'
-        f'<edge equality="true" solref="0.002 1"/>'
+        f'<edge equality="true" solref="{edge_solref[0]:.6g} {edge_solref[1]:.6g}"{imp}/>'
         f'<elasticity young="{cable.young:.6g}" poisson="0.35" damping="{damping:.6g}"/>'
         f'<contact condim="6" friction="{friction}" selfcollide="{selfcollide}" '
         f'priority="{CONTACT_PRIORITY}" '

@@ -70,6 +70,13 @@ class SimCfg:
     rolling_friction: tuple[float, float] = (0.005, 0.001)
     rod_damping: float = 0.002
     contact_solref: tuple[float, float] = (-300000.0, -1095.0)
+    edge_solref: tuple[float, float] = (0.002, 1.0)
+    edge_solimp: tuple[float, float, float] | None = None
+    """The rods' edge (length) equality. The default stretches: a pinned 0.5 m rod pulled with
+    20 N by 8.9 % (``tests/test_cable_stretch.py``), a held cable pulled apart by two arms 6 %
+    at 27 N; ``edge_solimp=(0.9999, 0.99999, 0.001)`` makes it inextensible (0.07 % and
+    0.05 %) at the same cost per step, settled piles moving < 0.5 mm. Kept as it is until the
+    straightening work re-measures every robot table with it."""
 
     def validate(self, name: str = "sim") -> None:
         """Raise :class:`SpecError` naming the first impossible field."""
@@ -214,6 +221,10 @@ class SceneSpec:
                 **d["sim"],
                 "rolling_friction": tuple(d["sim"]["rolling_friction"]),
                 "contact_solref": tuple(d["sim"]["contact_solref"]),
+                "edge_solref": tuple(d["sim"].get("edge_solref", (0.002, 1.0))),
+                "edge_solimp": (
+                    tuple(d["sim"]["edge_solimp"]) if d["sim"].get("edge_solimp") else None
+                ),
             }
         )
         return cls(
@@ -365,7 +376,13 @@ def build_mjspec(scene: SceneSpec, robot: Any | None = None) -> mujoco.MjSpec:
     sim = scene.sim
     cables = "".join(
         cable_mjcf(
-            c, f"{CABLE_PREFIX}{i}", sim.rolling_friction, sim.rod_damping, sim.contact_solref
+            c,
+            f"{CABLE_PREFIX}{i}",
+            sim.rolling_friction,
+            sim.rod_damping,
+            sim.contact_solref,
+            sim.edge_solref,
+            sim.edge_solimp,
         )
         for i, c in enumerate(scene.cables)
     )
