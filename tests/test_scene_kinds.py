@@ -43,6 +43,7 @@ def test_shared_colours_and_classic_scenes_are_drawn_as_before():
         lambda sc: (
             not any(c.self_collide for c in sc.cables)
             and len({c.rgba for c in sc.cables}) == sc.n_cables
+            and not sc.distractors
         )
     )
     assert sample_scene(plain, RICH).to_json() == sample_scene(plain).to_json()
@@ -64,3 +65,29 @@ def test_dataset_folders_keep_to_one_scene_distribution(tmp_path):
     with pytest.raises(SpecError, match="^--scenes: unknown preset"):
         scene_preset("photoreal")
     assert dataclasses.replace(RICH, width=320).width == scene_preset("rich", 320).width
+
+
+def test_distractors_are_on_the_table_away_from_the_cables_and_never_a_cable_in_the_truth():
+    from cablesort.sim import World
+    from cablesort.sim.distractors import KINDS
+    from cablesort.sim.scene import SceneSpec
+
+    seed = _first(lambda sc: {d.kind for d in sc.distractors} >= {"keyboard"})
+    sc = sample_scene(seed, RICH)
+    assert SceneSpec.from_json(sc.to_json()).to_json() == sc.to_json()  # round trip
+    assert {d.kind for d in sc.distractors} <= set(KINDS)
+    xy = np.concatenate([c.points[:, :2] for c in sc.cables])
+    for d in sc.distractors:  # placed clear of every cable's rest shape
+        assert np.linalg.norm(xy - np.array(d.xy), axis=1).min() > np.hypot(*d.size[:2])
+    with World(sc) as w:
+        assert any(w.model.geom(g).name.startswith("distractor") for g in range(w.model.ngeom))
+        w.settle()
+        seg, rgb = w.render_segmentation(), w.render_rgb(sensor=False)
+    from cablesort.sim.world import World as _W  # the same scene without its distractors
+
+    with _W(dataclasses.replace(sc, distractors=())) as w0:
+        w0.settle()
+        rgb0 = w0.render_rgb(sensor=False)
+    seen = np.abs(rgb.astype(int) - rgb0.astype(int)).max(-1) > 30
+    assert seen.sum() > 500  # the objects are in the picture ...
+    assert (seg[seen & (seg >= 0)]).size < 0.05 * seen.sum()  # ... and not labelled as cables

@@ -36,7 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default="classic",
         choices=["classic", "rich"],
         help="scene distribution: classic (the benchmarks' and the shipped models'; default) or "
-        "rich (adds self-crossing loops and same-colour cables)",
+        "rich (adds self-crossing loops, same-colour cables and objects that are not cables)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

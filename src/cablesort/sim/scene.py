@@ -43,6 +43,7 @@ from cablesort.sim.appearance import (
 )
 from cablesort.sim.cable import CONTACT_PRIORITY, CableCfg, CableSpec, cable_mjcf, sample_cable
 from cablesort.sim.camera import CameraSpec, look_at
+from cablesort.sim.distractors import DistractorSpec, add_distractors, sample_distractors
 
 __all__ = [
     "SCENE_PRESETS",
@@ -110,6 +111,8 @@ class SceneCfg:
         same_colour_prob: Probability that two cables of a scene (or all of them) share one
             jacket colour (black, white, grey or any hue; a little shade jitter each).
             0 in the classic scenes.
+        distractors: Inclusive range of the number of non-cable objects on the table (boxes,
+            keyboard-like slabs, printed papers, rolls; :mod:`cablesort.sim.distractors`).
     """
 
     n_cables: tuple[int, int] = (2, 5)
@@ -127,15 +130,17 @@ class SceneCfg:
     noise_std: tuple[float, float] = (0.0, 5.0)
     drop_gap: float = 0.003
     same_colour_prob: float = 0.0
+    distractors: tuple[int, int] = (0, 0)
 
 
 SCENE_PRESETS: dict[str, SceneCfg] = {
     "classic": SceneCfg(),
-    "rich": SceneCfg(cable=CableCfg(loop_prob=0.3), same_colour_prob=0.3),
+    "rich": SceneCfg(cable=CableCfg(loop_prob=0.3), same_colour_prob=0.3, distractors=(0, 4)),
 }
 """Scene distributions. ``classic``: every benchmark and the shipped models' training data.
 ``rich`` adds what real piles have and ``classic`` lacks: cables that cross themselves through
-a loop (30 % of cables) and scenes where two or all cables share a colour (30 %)."""
+a loop (30 % of cables), scenes where two or all cables share a colour (30 %), and 0-4 objects
+on the table that are not cables."""
 
 
 @dataclass(frozen=True)
@@ -163,6 +168,7 @@ class SceneSpec:
     pile_centre: tuple[float, float] = (0.0, 0.0)
     pile_radius: float = 0.08
     target_region: tuple[float, float, float, float] = (-0.45, 0.25, 0.45, 0.42)
+    distractors: tuple[DistractorSpec, ...] = ()
 
     @property
     def n_cables(self) -> int:
@@ -227,7 +233,21 @@ class SceneSpec:
                 ),
             }
         )
+        extra = {}
+        if d.get("distractors"):
+            extra["distractors"] = tuple(
+                DistractorSpec(
+                    **{
+                        **x,
+                        "xy": tuple(x["xy"]),
+                        "size": tuple(x["size"]),
+                        "rgba": tuple(x["rgba"]),
+                    }
+                )
+                for x in d["distractors"]
+            )
         return cls(
+            **extra,
             seed=int(d["seed"]),
             cables=cables,
             table=table,
@@ -346,6 +366,11 @@ def sample_scene(seed: int, cfg: SceneCfg | None = None) -> SceneSpec:
         gamma=float(rng.uniform(*cfg.gamma)),
         noise_std=float(rng.uniform(*cfg.noise_std)),
     )
+    things: tuple[DistractorSpec, ...] = ()
+    if cfg.distractors[1] > 0:
+        k = int(extra.integers(cfg.distractors[0], cfg.distractors[1] + 1))
+        xy = np.concatenate([c.points[:, :2] for c in cables])
+        things = sample_distractors(extra, k, xy)
     spec = SceneSpec(
         seed=int(seed),
         cables=tuple(cables),
@@ -353,6 +378,7 @@ def sample_scene(seed: int, cfg: SceneCfg | None = None) -> SceneSpec:
         camera=camera,
         lights=sample_lights(rng),
         pile_radius=cfg.pile_radius,
+        distractors=things,
     )
     spec.validate()
     return spec
@@ -429,6 +455,7 @@ def build_mjspec(scene: SceneSpec, robot: Any | None = None) -> mujoco.MjSpec:
         friction=[scene.table.friction, rf, rr],
         solref=list(sim.contact_solref),
     )
+    add_distractors(spec, scene.distractors)
     # a floor far below, so the image border never shows the void
     spec.worldbody.add_geom(
         name="floor",
