@@ -10,8 +10,8 @@ def add_model(p: argparse.ArgumentParser, default: str | None = "fastseg", what:
     p.add_argument(
         "--model",
         default=default,
-        help=f"segmenter: fastseg, mask2former, yolov8-seg, classical, or NAME+split{what} "
-        f"(default: {default or 'all'})",
+        help="segmenter: fastseg, mask2former, yolov8-seg, classical, or NAME+split / "
+        f"NAME+geo{what} (default: {default or 'all'})",
     )
     p.add_argument("--checkpoint", default=None, help="its checkpoint (default: the shipped one)")
 
