@@ -19,6 +19,7 @@ from cablesort.sim.gripper import (
     opening_of,
     tip_depth,
 )
+from gripper_steps import preclose_and_squeeze
 
 PINCH_Z = MOUNT_TO_TCP
 
@@ -89,12 +90,7 @@ def _pull_out(mu: float, grip: float, rate: float) -> float:
     m = spec.compile()
     m.opt.gravity[:] = 0.0  # (attach resets the host's gravity option)
     d = mujoco.MjData(m)
-    d.ctrl[0] = ctrl_for_opening(0.02)
-    for _ in range(300):
-        mujoco.mj_step(m, d)
-    d.ctrl[0] = 255.0
-    for _ in range(500):
-        mujoco.mj_step(m, d)
+    preclose_and_squeeze(m, d, 0.02, 300, 500)
     end = m.body(f"cable0_{n - 1}").id
     k = int(np.argmin(np.abs(d.flexvert_xpos[:, 1])))  # the vertex between the pads
     y0, t0 = d.flexvert_xpos[k, 1], d.time

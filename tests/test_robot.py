@@ -16,11 +16,11 @@ from cablesort.sim.gripper import (
     MOUNT_TO_TCP,
     GripperCfg,
     attach_gripper,
-    ctrl_for_opening,
     finger_geoms,
     tip_depth,
 )
 from cablesort.sim.robot import RobotCfg
+from gripper_steps import preclose_and_squeeze
 
 
 @pytest.fixture(scope="module")
@@ -83,12 +83,7 @@ def _hanging_cable(mass: float = 0.2, length: float = 0.3, pad: str = "flat"):
     d = mujoco.MjData(m)
     g = np.array([0.0, 0.0, -9.81])
     m.opt.gravity[:] = 0  # close on the cable before it starts to fall
-    d.ctrl[0] = ctrl_for_opening(0.016)
-    for _ in range(200):
-        mujoco.mj_step(m, d)
-    d.ctrl[0] = 255.0
-    for _ in range(300):
-        mujoco.mj_step(m, d)
+    preclose_and_squeeze(m, d, 0.016, 200, 300)
     m.opt.gravity[:] = g
     for _ in range(800):
         mujoco.mj_step(m, d)
@@ -159,12 +154,7 @@ def test_gripper_picks_a_rigid_rod_off_the_table(pad="flat"):
         m.body_gravcomp[b] = 0.0 if m.body(b).name == "rod" else 1.0
     d = mujoco.MjData(m)
     grip, up = m.actuator("t_2f85_fingers_actuator").id, m.actuator("lift").id
-    d.ctrl[grip] = ctrl_for_opening(0.016)
-    for _ in range(300):
-        mujoco.mj_step(m, d)
-    d.ctrl[grip] = 255.0
-    for _ in range(400):
-        mujoco.mj_step(m, d)
+    preclose_and_squeeze(m, d, 0.016, 300, 400, act=grip)
     for k in range(600):  # lift 5 cm in 0.8 s
         d.ctrl[up] = 0.05 * min(1.0, k / 400)
         mujoco.mj_step(m, d)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "segment_intersections",
     "arc_length",
     "resample_polyline",
     "closest_on_polyline",
@@ -78,3 +79,21 @@ def label_image(masks: list[np.ndarray], shape: tuple[int, int]) -> np.ndarray:
     for k, m in enumerate(masks):
         lab[m & (lab < 0)] = k
     return lab
+
+
+def segment_intersections(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """All proper intersections between polylines ``a`` (n, 2) and ``b`` (m, 2).
+
+    Returns:
+        ta, tb: fractional vertex indices of each intersection along ``a`` and ``b``.
+    """
+    p, r = a[:-1], np.diff(a, axis=0)  # (n-1, 2)
+    q, s = b[:-1], np.diff(b, axis=0)  # (m-1, 2)
+    rxs = r[:, None, 0] * s[None, :, 1] - r[:, None, 1] * s[None, :, 0]
+    qp = q[None, :, :] - p[:, None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (qp[..., 0] * s[None, :, 1] - qp[..., 1] * s[None, :, 0]) / rxs
+        u = (qp[..., 0] * r[:, None, 1] - qp[..., 1] * r[:, None, 0]) / rxs
+    hit = (np.abs(rxs) > 1e-12) & (t >= 0) & (t < 1) & (u >= 0) & (u < 1)
+    i, j = np.nonzero(hit)
+    return i + t[i, j], j + u[i, j]

@@ -65,12 +65,10 @@ def read_labels(path: Path, shape: tuple[int, int]) -> list[np.ndarray]:
 
 
 def _overlay(rgb: np.ndarray, masks: list[np.ndarray], title: str) -> np.ndarray:
+    from cablesort.geometry import label_image
     from cablesort.viz import overlay_instances, put_title
 
-    seg = np.full(rgb.shape[:2], -1, np.int32)
-    for k, m in enumerate(masks):
-        seg[m & (seg < 0)] = k
-    out = np.ascontiguousarray(overlay_instances(rgb, seg))
+    out = np.ascontiguousarray(overlay_instances(rgb, label_image(masks, rgb.shape[:2])))
     put_title(out, title)
     return out
 

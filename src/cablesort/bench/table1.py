@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import platform
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
@@ -177,15 +178,9 @@ def summarize_table1(rows: list[dict[str, Any]], pads: tuple[str, ...]) -> dict[
             hits = sum(bool(r[k]) for r in pool)
             summary[pad][k] = round(hits / len(pool), 4) if pool else None
             summary[pad]["ci95"][k] = [round(v, 3) for v in wilson(hits, len(pool))]
-        fails: dict[str, int] = {}
-        for r in rs:
-            key = (r.get("failure") or "ok").split(":")[0]
-            fails[key] = fails.get(key, 0) + 1
-        summary[pad]["outcomes"] = fails
-        reasons: dict[str, int] = {}
-        for r in rs:
-            reasons[r.get("reason", "unknown")] = reasons.get(r.get("reason", "unknown"), 0) + 1
-        summary[pad]["reasons"] = reasons
+        outcomes = Counter((r.get("failure") or "ok").split(":")[0] for r in rs)
+        summary[pad]["outcomes"] = dict(outcomes)
+        summary[pad]["reasons"] = dict(Counter(r.get("reason", "unknown") for r in rs))
     return summary
 
 

@@ -250,7 +250,7 @@ class DualArm:
                     # close freely; horizontally it keeps the commanded line
                     touched[a] = True
                     z = self.tcp(a)[0][2] + self.cfg.touch_retract
-                    cmd[a] = np.array([*start[a][0][:2], min(z, float(cmd[a][2]) + 0.01)])
+                    cmd[a] = np.array([*start[a][0][:2], z])
             if all(touched.values()):
                 break
         for _ in range(max(1, int(round(settle / self.cfg.control_dt)))):

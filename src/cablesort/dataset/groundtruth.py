@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cablesort.geometry import resample_polyline
+from cablesort.geometry import resample_polyline, segment_intersections
 from cablesort.sim.camera import CameraSpec
 
 __all__ = ["Centerline", "Crossing", "SELF_MIN_ARC", "centerline", "find_crossings"]
@@ -85,24 +85,6 @@ def centerline(
     return Centerline(cable, xyz, uv, visible)
 
 
-def _segment_intersections(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """All proper intersections between polylines ``a`` (n, 2) and ``b`` (m, 2).
-
-    Returns:
-        ta, tb: fractional vertex indices of each intersection along ``a`` and ``b``.
-    """
-    p, r = a[:-1], np.diff(a, axis=0)  # (n-1, 2)
-    q, s = b[:-1], np.diff(b, axis=0)  # (m-1, 2)
-    rxs = r[:, None, 0] * s[None, :, 1] - r[:, None, 1] * s[None, :, 0]
-    qp = q[None, :, :] - p[:, None, :]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (qp[..., 0] * s[None, :, 1] - qp[..., 1] * s[None, :, 0]) / rxs
-        u = (qp[..., 0] * r[:, None, 1] - qp[..., 1] * r[:, None, 0]) / rxs
-    hit = (np.abs(rxs) > 1e-12) & (t >= 0) & (t < 1) & (u >= 0) & (u < 1)
-    i, j = np.nonzero(hit)
-    return i + t[i, j], j + u[i, j]
-
-
 def _interp(arr: np.ndarray, t: float) -> np.ndarray:
     i = min(int(np.floor(t)), len(arr) - 2)
     f = t - i
@@ -137,7 +119,7 @@ def find_crossings(lines: list[Centerline], merge_px: float = 6.0) -> list[Cross
         for ib in range(ia, len(lines)):
             la, lb = lines[ia], lines[ib]
             da, db = _spacing(la), _spacing(lb)
-            fa, fb = _segment_intersections(la.uv, lb.uv)  # fractional vertex indices
+            fa, fb = segment_intersections(la.uv, lb.uv)  # fractional vertex indices
             if ia == ib:  # each self-crossing appears twice (a with b, b with a): keep one
                 far = (fb - fa) * da >= SELF_MIN_ARC
                 fa, fb = fa[far], fb[far]

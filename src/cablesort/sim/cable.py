@@ -177,22 +177,13 @@ def sample_rest_shape(
     return np.c_[s - s.mean(), np.zeros(n)]  # straight fallback; never self-intersects
 
 
-def _segments_cross(p1, p2, q1, q2) -> bool:
-    def side(a, b, c):
-        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-
-    return side(p1, p2, q1) * side(p1, p2, q2) < 0 and side(q1, q2, p1) * side(q1, q2, p2) < 0
-
-
 def self_crossings(xy: np.ndarray, skip: int = 2) -> list[tuple[int, int]]:
     """Edge pairs ``(i, j)``, ``j >= i + skip``, of a polyline (n, 2) that cross each other."""
-    n = len(xy)
-    return [
-        (i, j)
-        for i in range(n - 1)
-        for j in range(i + skip, n - 1)
-        if _segments_cross(xy[i], xy[i + 1], xy[j], xy[j + 1])
-    ]
+    from cablesort.geometry import segment_intersections
+
+    ta, tb = segment_intersections(xy, xy)  # every crossing twice, as (i, j) and (j, i)
+    pairs = {(int(a), int(b)) for a, b in zip(ta, tb, strict=True) if int(b) >= int(a) + skip}
+    return sorted(pairs)
 
 
 def sample_loop_shape(

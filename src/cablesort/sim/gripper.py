@@ -39,6 +39,7 @@ from cablesort.errors import SpecError
 __all__ = [
     "PADS",
     "STROKE",
+    "CTRL_MAX",
     "MOUNT_TO_TCP",
     "GRIP_CALIBRATION",
     "GripperCfg",

@@ -10,7 +10,7 @@ from cablesort.sim.gripper import (
     GripperCfg,
     attach_gripper,
     ctrl_for_opening,
-    jaw_table,
+    tip_depth,
 )
 
 __all__ = ["render_pads"]
@@ -48,10 +48,9 @@ def render_pads(
         conaffinity=0,
         group=1,
     )
-    _, o, depth = jaw_table()
-    tip = float(np.interp(opening, o[::-1], depth[::-1]))
     # gripper pointing down, its fingertips 1 mm above the table at this opening
-    mount = spec.worldbody.add_frame(pos=[0, 0, 0.001 + tip + MOUNT_TO_TCP], quat=[0, 1, 0, 0])
+    z = 0.001 + tip_depth(opening) + MOUNT_TO_TCP
+    mount = spec.worldbody.add_frame(pos=[0, 0, z], quat=[0, 1, 0, 0])
     attach_gripper(spec, "g_", GripperCfg(pad=pad), frame=mount)
     m = spec.compile()
     d = mujoco.MjData(m)
