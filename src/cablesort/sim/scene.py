@@ -72,12 +72,12 @@ class SimCfg:
     rod_damping: float = 0.002
     contact_solref: tuple[float, float] = (-300000.0, -1095.0)
     edge_solref: tuple[float, float] = (0.002, 1.0)
-    edge_solimp: tuple[float, float, float] | None = None
-    """The rods' edge (length) equality. The default stretches: a pinned 0.5 m rod pulled with
-    20 N by 8.9 % (``tests/test_cable_stretch.py``), a held cable pulled apart by two arms 6 %
-    at 27 N; ``edge_solimp=(0.9999, 0.99999, 0.001)`` makes it inextensible (0.07 % and
-    0.05 %) at the same cost per step, settled piles moving < 0.5 mm. Kept as it is until the
-    straightening work re-measures every robot table with it."""
+    edge_solimp: tuple[float, float, float] | None = (0.9999, 0.99999, 0.001)
+    """The rods' edge (length) equality. With MuJoCo's default ``solimp`` (0.9, 0.95, 0.001)
+    the edge constraint is soft: a pinned 0.5 m rod pulled with 20 N stretched 8.9 %, a held
+    cable pulled apart by two arms 6 % at 27 N. An impedance of 0.9999..0.99999 makes it
+    inextensible (0.07 % and 0.05 %, ``tests/test_cable_stretch.py``) at the same cost per
+    step; None restores MuJoCo's default (the behaviour before v0.7)."""
 
     def validate(self, name: str = "sim") -> None:
         """Raise :class:`SpecError` naming the first impossible field."""
@@ -228,6 +228,7 @@ class SceneSpec:
                 "rolling_friction": tuple(d["sim"]["rolling_friction"]),
                 "contact_solref": tuple(d["sim"]["contact_solref"]),
                 "edge_solref": tuple(d["sim"].get("edge_solref", (0.002, 1.0))),
+                # a file from before the field existed ran with MuJoCo's default
                 "edge_solimp": (
                     tuple(d["sim"]["edge_solimp"]) if d["sim"].get("edge_solimp") else None
                 ),
