@@ -11,6 +11,7 @@ __all__ = [
     "closest_on_polyline",
     "polyline_distance",
     "label_image",
+    "chord_sag",
 ]
 
 
@@ -97,3 +98,48 @@ def segment_intersections(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.
     hit = (np.abs(rxs) > 1e-12) & (t >= 0) & (t < 1) & (u >= 0) & (u < 1)
     i, j = np.nonzero(hit)
     return i + t[i, j], j + u[i, j]
+
+
+def chord_sag(
+    points: np.ndarray, s0: float, s1: float, spacing: float = 0.001
+) -> tuple[float, float]:
+    """How far a polyline sags between two of its points, from the chord joining them.
+
+    The piece of ``points`` between arc lengths ``s0`` and ``s1`` is sampled at its vertices and
+    every ``spacing`` between them; the chord runs from the polyline's point at ``s0`` to the one at
+    ``s1``.
+
+    Args:
+        points: (n, 3) polyline (a cable axis), m, z up.
+        s0: Arc length of one end, m (clipped to the polyline).
+        s1: Arc length of the other end, m.
+        spacing: Largest sample step, m.
+
+    Returns:
+        (vertical, perpendicular), m: the largest ``|z|`` offset of a sample from the chord's
+        height above the same horizontal point (the sample projected onto the chord's horizontal
+        line), and the largest 3D distance of a sample from the chord's line. Both 0 for a
+        straight piece; a chord of zero length gives (0, 0).
+    """
+    points = np.asarray(points, float)
+    s = arc_length(points)
+    a, b = sorted((float(np.clip(s0, 0, s[-1])), float(np.clip(s1, 0, s[-1]))))
+    inner = (s > a) & (s < b)
+    # samples every ``spacing`` plus the vertices themselves (where a rod bends)
+    arc = np.unique(np.r_[a, s[inner], np.arange(a, b, spacing), b])
+    q = np.stack([np.interp(arc, s, points[:, k]) for k in range(3)], axis=1)
+    p0, p1 = q[0], q[-1]
+    c = p1 - p0
+    L = float(np.linalg.norm(c))
+    if L <= 1e-12:
+        return 0.0, 0.0
+    u = c / L
+    rel = q - p0
+    perp = float(np.linalg.norm(rel - np.outer(rel @ u, u), axis=1).max())
+    h = c[:2]
+    Lh = float(np.linalg.norm(h))
+    if Lh <= 1e-12:  # a vertical chord: no height to compare with
+        return 0.0, perp
+    t = (rel[:, :2] @ h) / Lh**2  # where each sample projects onto the chord, horizontally
+    vert = float(np.abs(p0[2] + t * c[2] - q[:, 2]).max())
+    return vert, perp

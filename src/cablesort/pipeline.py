@@ -40,6 +40,9 @@ __all__ = [
     "STAGES",
     "REASONS",
     "failure_reason",
+    "Grasped",
+    "plan_refusal",
+    "grasp_target",
 ]
 
 STAGES = ("grasp", "lift", "move", "slip_disturb")
@@ -227,6 +230,96 @@ def robot_world(prep: PreparedScene, robot: Any) -> Any:
     return w
 
 
+@dataclass
+class Grasped:
+    """A world right after both grippers closed on the planned points.
+
+    Attributes:
+        world: The world with the robot.
+        arms: Its :class:`~cablesort.control.motion.DualArm`.
+        points: Per arm, where it was sent (the planned point plus its TCP error), m.
+        before: Every cable's (n_i, 3) vertices before the robot moved, m.
+        arcs: Per arm, the arc length (m) of the target cable's point in its jaws at closing.
+        held: Per arm, that point's (3,) position at closing, m.
+    """
+
+    world: Any
+    arms: Any
+    points: dict[str, np.ndarray]
+    before: list[np.ndarray]
+    arcs: dict[str, float]
+    held: dict[str, np.ndarray]
+
+
+def plan_refusal(prep: PreparedScene) -> dict[str, str] | None:
+    """``failure`` and ``reason`` of a scene the robot never tries (no plan, or a planned
+    instance that shows no cable); None when it has a target."""
+    if not prep.plan.ok:
+        return {"failure": f"no_plan:{prep.plan.reason}", "reason": "no_plan"}
+    if prep.target < 0:  # a segmenter's instance that shows no cable (table texture, shadow)
+        return {"failure": "target_not_a_cable", "reason": "target_not_a_cable"}
+    return None
+
+
+def grasp_target(
+    prep: PreparedScene, pad: str, descend_depth: float, rec: dict[str, Any]
+) -> Grasped:
+    """Approach, guarded descent and closing on the planned pair, in a fresh robot world.
+
+    Records into ``rec``: ``touched``, ``plan_axis_mm``, ``exec_offset_mm``,
+    ``axis_offset_mm``, ``contacts_after_close``, ``grasp`` and ``pinch_mm``
+    (:func:`run_trial` says what each is).
+
+    Raises:
+        Unreachable, SimulationUnstable: from the physics.
+    """
+    from cablesort.control.flags import (
+        arc_position,
+        finger_contacts,
+        held_points,
+        holding,
+        pinch_height,
+    )
+    from cablesort.control.motion import DualArm
+    from cablesort.sim.gripper import GripperCfg
+    from cablesort.sim.robot import RobotCfg
+
+    plan, target = prep.plan, prep.target
+    robot = RobotCfg(gripper=GripperCfg(pad=pad))
+    w = robot_world(prep, robot)
+    arms = DualArm(w, robot, ft=error_preset(prep.errors).ft, seed=prep.seed)
+    order = np.argsort(plan.xyz[:, 0])  # the left arm takes the point with smaller x
+    # where each gripper really goes when told the planned point: plus its TCP offset
+    planned = {"left": plan.xyz[order[0]], "right": plan.xyz[order[1]]}
+    tcp_err = prep.error_draw.tcp
+    pts = {a: p + tcp_err[a] for a, p in planned.items()}
+    tans = {"left": plan.tangent[order[0]], "right": plan.tangent[order[1]]}
+    before = [w.cable_vertices(i) for i in range(w.n_cables)]
+    arms.approach(pts, tans, opening=2 * plan.radius + 0.012)
+    floor = prep.calib.table_z - descend_depth  # below the believed table
+    rec["touched"] = arms.descend({a: floor + tcp_err[a][2] for a in pts})
+    tcp = {a: w.data.site(f"{a}_tcp").xpos[:2] for a in pts}
+    axis0, axis = before[target][:, :2], w.cable_vertices(target)[:, :2]
+    mm = lambda d: round(1000 * float(d), 2)  # noqa: E731
+    # horizontal distances, mm: the planned point from the true cable axis of the settled
+    # pile (perception and calibration), the gripper at closing from the planned point (TCP
+    # offset, tracking) and from the cable's axis then (both, and the cable pushed aside)
+    rec["plan_axis_mm"] = {a: mm(polyline_distance(axis0, planned[a][:2])) for a in pts}
+    rec["exec_offset_mm"] = {a: mm(np.linalg.norm(tcp[a] - planned[a][:2])) for a in pts}
+    rec["axis_offset_mm"] = {a: mm(polyline_distance(axis, tcp[a])) for a in pts}
+    arms.close()
+    rec["contacts_after_close"] = finger_contacts(w, target)
+    rec["grasp"] = holding(w, target)
+    verts = w.cable_vertices(target)
+    s0 = {a: arc_position(verts, w.data.site(f"{a}_tcp").xpos) for a in pts}
+    held0 = held_points(w, target, s0)  # the cable's points in the jaws
+    # where the pads press on the cable: mean contact height above its axis there, mm
+    rec["pinch_mm"] = {
+        a: (None if (z := pinch_height(w, target, a)) is None else mm(z - held0[a][2])) for a in pts
+    }
+    return Grasped(w, arms, pts, before, s0, held0)
+
+
 def run_trial(
     prep: PreparedScene,
     cfg: TrialCfg | None = None,
@@ -253,65 +346,27 @@ def run_trial(
     """
     from cablesort.control.flags import (
         arc_position,
-        finger_contacts,
         held_above_table,
         held_points,
         holding,
         other_displacement,
-        pinch_height,
         travelled,
     )
     from cablesort.control.ik import Unreachable
-    from cablesort.control.motion import DualArm
     from cablesort.errors import SimulationUnstable
-    from cablesort.sim.gripper import GripperCfg
-    from cablesort.sim.robot import RobotCfg
 
     cfg = cfg or TrialCfg()
     rec: dict[str, Any] = {"seed": prep.seed, "pad": cfg.pad, **{f: False for f in STAGES}}
     rec["errors"], rec["error_draw"] = prep.errors, prep.error_draw.to_dict()
-    plan, target = prep.plan, prep.target
-    if not plan.ok:
-        return {**rec, "failure": f"no_plan:{plan.reason}", "reason": "no_plan"}
-    if target < 0:  # a segmenter's instance that shows no cable (table texture, shadow)
-        return {**rec, "failure": "target_not_a_cable", "reason": "target_not_a_cable"}
-    robot = RobotCfg(gripper=GripperCfg(pad=cfg.pad))
+    if (refusal := plan_refusal(prep)) is not None:
+        return {**rec, **refusal}
+    target = prep.target
+    radius = prep.scene.cables[target].radius
     shot = snapshot or (lambda stage, world: None)
     try:
-        w = robot_world(prep, robot)
-        arms = DualArm(w, robot, ft=error_preset(prep.errors).ft, seed=prep.seed)
-        order = np.argsort(plan.xyz[:, 0])  # the left arm takes the point with smaller x
-        # where each gripper really goes when told the planned point: plus its TCP offset
-        planned = {"left": plan.xyz[order[0]], "right": plan.xyz[order[1]]}
-        tcp_err = prep.error_draw.tcp
-        pts = {a: p + tcp_err[a] for a, p in planned.items()}
-        tans = {"left": plan.tangent[order[0]], "right": plan.tangent[order[1]]}
-        before = [w.cable_vertices(i) for i in range(w.n_cables)]
-        radius = prep.scene.cables[target].radius
-        arms.approach(pts, tans, opening=2 * plan.radius + 0.012)
-        floor = prep.calib.table_z - cfg.descend_depth  # below the believed table
-        rec["touched"] = arms.descend({a: floor + tcp_err[a][2] for a in pts})
-        tcp = {a: w.data.site(f"{a}_tcp").xpos[:2] for a in pts}
-        axis0, axis = before[target][:, :2], w.cable_vertices(target)[:, :2]
-        mm = lambda d: round(1000 * float(d), 2)  # noqa: E731
-        # horizontal distances, mm: the planned point from the true cable axis of the settled
-        # pile (perception and calibration), the gripper at closing from the planned point (TCP
-        # offset, tracking) and from the cable's axis then (both, and the cable pushed aside)
-        rec["plan_axis_mm"] = {a: mm(polyline_distance(axis0, planned[a][:2])) for a in pts}
-        rec["exec_offset_mm"] = {a: mm(np.linalg.norm(tcp[a] - planned[a][:2])) for a in pts}
-        rec["axis_offset_mm"] = {a: mm(polyline_distance(axis, tcp[a])) for a in pts}
-        arms.close()
+        g = grasp_target(prep, cfg.pad, cfg.descend_depth, rec)
+        w, arms, pts, before, s0, held0 = g.world, g.arms, g.points, g.before, g.arcs, g.held
         shot("grasp", w)
-        rec["contacts_after_close"] = finger_contacts(w, target)
-        rec["grasp"] = holding(w, target)
-        verts = w.cable_vertices(target)
-        s0 = {a: arc_position(verts, w.data.site(f"{a}_tcp").xpos) for a in pts}
-        held0 = held_points(w, target, s0)  # the cable's points in the jaws
-        # where the pads press on the cable: mean contact height above its axis there, mm
-        rec["pinch_mm"] = {
-            a: (None if (z := pinch_height(w, target, a)) is None else mm(z - held0[a][2]))
-            for a in pts
-        }
 
         def stage(name: str, key: str, delta: np.ndarray, start: dict, prev: bool):
             """Both TCPs by ``delta``; the stage's flag and where the held points are now."""

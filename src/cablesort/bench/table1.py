@@ -9,15 +9,13 @@ trial is appended as it ends; a rerun skips trials already in the file.
 
 from __future__ import annotations
 
-import json
-import multiprocessing as mp
 import platform
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
 from cablesort.bench.stats import wilson
+from cablesort.bench.trials import cached_segmenter, run_seed_jobs
 from cablesort.error_model import error_preset
 from cablesort.errors import SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir
@@ -37,19 +35,6 @@ PAPER_TABLE1 = {
     "eagle_claw": {"grasp": 0.82, "lift": 0.74, "move": 0.68, "slip_disturb": 0.26},
 }
 FLAGS = STAGES
-
-
-_SEGMENTERS: dict[tuple[str, str | None], Any] = {}  # one per worker process and model
-
-
-def _segmenter(masks: str, checkpoint: str | None) -> Any:
-    if masks == "gt":
-        return None
-    if (masks, checkpoint) not in _SEGMENTERS:
-        from cablesort.perception.segmenter import get_segmenter
-
-        _SEGMENTERS[masks, checkpoint] = get_segmenter(masks, checkpoint)
-    return _SEGMENTERS[masks, checkpoint]
 
 
 def table1_stem(masks: str = "gt", errors: str = "realistic") -> str:
@@ -73,7 +58,7 @@ def _seed_job(
         import torch
 
         torch.set_num_threads(1)  # one process per core
-    prep = prepare_scene(seed, _segmenter(masks, checkpoint), errors=errors)
+    prep = prepare_scene(seed, cached_segmenter(masks, checkpoint), errors=errors)
     out = []
     for pad in pads:
         r = run_trial(prep, TrialCfg(pad=pad))
@@ -106,55 +91,26 @@ def bench_table1(
     if workers < 1:
         raise SpecError("--workers", f"must be >= 1, got {workers}")
     error_preset(errors)  # an unknown preset, a missing model or checkpoint fail before physics
-    _segmenter(masks, checkpoint)
+    cached_segmenter(masks, checkpoint)
     root = ensure_writable_dir(out)
     stem = table1_stem(masks, errors)
-    path = root / f"{stem}.jsonl"
-    done: dict[tuple[int, str], dict[str, Any]] = {}
-    if path.exists():
-        for line in path.read_text().splitlines():
-            try:
-                r = json.loads(line)
-                done[(r["seed"], r["pad"])] = r
-            except (ValueError, KeyError):
-                continue  # a line cut off by an interruption
     seeds = list(range(seed_start, seed_start + trials))
-    todo = [s for s in seeds if any((s, p) not in done for p in pads)]
-    from tqdm import tqdm
 
-    bar = tqdm(total=len(todo), desc="table1", unit="scene", disable=not progress)
-    with open(path, "a") as f:
+    def failed(seed: int, pad: str, message: str) -> dict[str, Any]:
+        return {"seed": seed, "pad": pad, "failure": message, **{k: False for k in FLAGS}}
 
-        def write(recs: list[dict[str, Any]]) -> None:
-            for r in recs:
-                if (r["seed"], r["pad"]) not in done:
-                    done[(r["seed"], r["pad"])] = r
-                    f.write(json.dumps(r) + "\n")
-            f.flush()
-            bar.update()
-
-        if workers == 1:
-            for s in todo:
-                write(_seed_job(s, pads, masks, checkpoint, errors))
-        else:
-            with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-                futs = {pool.submit(_seed_job, s, pads, masks, checkpoint, errors): s for s in todo}
-                for fu in as_completed(futs):
-                    try:
-                        write(fu.result())
-                    except Exception as e:  # a crashed worker must not lose the others' results
-                        write(
-                            [
-                                {
-                                    "seed": futs[fu],
-                                    "pad": p,
-                                    "failure": f"error: {e}",
-                                    **{k: False for k in FLAGS},
-                                }
-                                for p in pads
-                            ]
-                        )
-    bar.close()
+    done = run_seed_jobs(
+        root / f"{stem}.jsonl",
+        seeds,
+        pads,
+        lambda r: (r["seed"], r["pad"]),
+        _seed_job,
+        (pads, masks, checkpoint, errors),
+        failed,
+        workers,
+        progress,
+        "table1",
+    )
     summary = summarize_table1([done[(s, p)] for s in seeds for p in pads if (s, p) in done], pads)
     summary["hardware"] = f"{platform.machine()} CPU"
     summary["masks"] = masks

@@ -6,37 +6,39 @@ from __future__ import annotations
 import argparse
 
 from cablesort.cli._flags import add_masks, add_model, add_out
+from cablesort.control.straighten import STOP_RULES
 from cablesort.error_model import ERROR_PRESETS
 from cablesort.seeds import BENCH_SEED_START
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "bench", help="benchmarks: table1, table2, structure, robustness, real, speed"
+        "bench", help="benchmarks: table1, table2, table3, structure, robustness, real, speed"
     )
     bs = p.add_subparsers(dest="bench", required=True, metavar="BENCH")
 
     t1 = bs.add_parser("table1", help="Table I: both pads grasp, lift 10 cm, move 10 cm")
-    t1.add_argument(
-        "--trials", type=int, default=50, help="scenes, one trial per pad each (default 50)"
-    )
-    t1.add_argument(
-        "--seed-start",
-        type=int,
-        default=BENCH_SEED_START,
-        help=f"first scene seed (default {BENCH_SEED_START}; a fresh block: 20000)",
-    )
-    t1.add_argument("--workers", type=int, default=2, help="processes (default 2)")
-    add_masks(t1)
-    t1.add_argument(
-        "--errors",
-        default="realistic",
-        choices=sorted(ERROR_PRESETS),
-        help="perception-to-action errors: realistic (calibration, table height, TCP offset, "
-        "F/T noise; default) or none (the controller knows the truth: an ablation)",
-    )
-    add_out(t1, "out/bench")
+    _robot_flags(t1, "scenes, one trial per pad each (default 50)")
     t1.set_defaults(func=_table1)
+
+    t3 = bs.add_parser(
+        "table3", help="Table III: stop rules for straightening, then carry and release"
+    )
+    _robot_flags(t3, "scenes, one trial per rule each (default 50)")
+    t3.add_argument(
+        "--rules",
+        nargs="+",
+        default=list(STOP_RULES),
+        choices=list(STOP_RULES),
+        help="stop rules (default: all three)",
+    )
+    t3.add_argument(
+        "--pad",
+        default="eagle_claw",
+        choices=["eagle_claw", "flat"],
+        help="fingertip pad (default eagle_claw, the paper's)",
+    )
+    t3.set_defaults(func=_table3)
 
     t2 = bs.add_parser("table2", help="Table II: SemIoU, InstmIoU, F1, AP, FPS per model")
     t2.add_argument("--data", required=True, help="dataset folder (the val split)")
@@ -94,6 +96,46 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     dsp.add_argument("--n", type=int, default=40, help="images (default 40)")
     dsp.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     dsp.set_defaults(func=_dataset_speed)
+
+
+def _robot_flags(p: argparse.ArgumentParser, trials_help: str) -> None:
+    """The flags every robot bench shares."""
+    p.add_argument("--trials", type=int, default=50, help=trials_help)
+    p.add_argument(
+        "--seed-start",
+        type=int,
+        default=BENCH_SEED_START,
+        help=f"first scene seed (default {BENCH_SEED_START}; a fresh block: 20000)",
+    )
+    p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    add_masks(p)
+    p.add_argument(
+        "--errors",
+        default="realistic",
+        choices=sorted(ERROR_PRESETS),
+        help="perception-to-action errors: realistic (calibration, table height, TCP offset, "
+        "F/T noise; default) or none (the controller knows the truth: an ablation)",
+    )
+    add_out(p, "out/bench")
+
+
+def _table3(a: argparse.Namespace) -> None:
+    from cablesort.bench.table3 import bench_table3, format_table3, table3_stem
+
+    summary = bench_table3(
+        a.out,
+        trials=a.trials,
+        seed_start=a.seed_start,
+        workers=a.workers,
+        rules=tuple(a.rules),
+        pad=a.pad,
+        masks=a.masks,
+        checkpoint=a.checkpoint,
+        errors=a.errors,
+    )
+    print(format_table3(summary))
+    stem = table3_stem(a.masks, a.errors, a.pad)
+    print(f"-> {a.out}/{stem}.jsonl, {a.out}/{stem}.summary.json")
 
 
 def _table1(a: argparse.Namespace) -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from cablesort.geometry import arc_length, closest_on_polyline
+from cablesort.geometry import arc_length, chord_sag, closest_on_polyline
 from cablesort.sim.gripper import finger_geoms
 from cablesort.sim.robot import ARMS, gripper_prefix
 from cablesort.sim.world import World
@@ -26,6 +26,10 @@ __all__ = [
     "held_points",
     "travelled",
     "other_displacement",
+    "edge_tension",
+    "cable_sag",
+    "held_arcs",
+    "span_tension",
 ]
 
 TRAVEL_TOL = 0.01
@@ -135,3 +139,52 @@ def other_displacement(before: list[np.ndarray], after: list[np.ndarray], target
         ),
         default=0.0,
     )
+
+
+def edge_tension(world: World, cable: int) -> np.ndarray:
+    """(n_edges,) axial force in each edge of cable ``cable``, N (tension positive), in the
+    order of its vertices: the force of the rod's edge-length equality constraint, the
+    simulator's own internal force."""
+    m, d = world.model, world.data
+    eq = [
+        i
+        for i in range(m.neq)
+        if m.eq_type[i] == mujoco.mjtEq.mjEQ_FLEX and int(m.eq_obj1id[i]) == cable
+    ]
+    if not eq:
+        return np.zeros(0)
+    rows = (d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (
+        d.efc_id[: d.nefc] == eq[0]
+    )
+    return -d.efc_force[: d.nefc][rows].copy()
+
+
+def held_arcs(world: World, cable: int) -> dict[str, float]:
+    """Per arm, the arc length (m) of the cable point nearest its TCP: where it holds the cable
+    now (a gripper that slipped holds another point than it grasped)."""
+    v = world.cable_vertices(cable)
+    return {a: arc_position(v, world.data.site(f"{a}_tcp").xpos) for a in ARMS}
+
+
+def cable_sag(world: World, cable: int) -> tuple[float, float]:
+    """(vertical, perpendicular) sag (m) of cable ``cable`` between the points the two grippers
+    hold now (:func:`held_arcs`), from their chord (:func:`cablesort.geometry.chord_sag`)."""
+    s = held_arcs(world, cable)
+    return chord_sag(world.cable_vertices(cable), s["left"], s["right"])
+
+
+def span_tension(world: World, cable: int, margin: float = 0.015) -> float:
+    """Largest axial tension (N) in the free span of cable ``cable`` between the two grippers:
+    over the edges whose midpoints lie between the held points (:func:`held_arcs`), ``margin``
+    (m) away from each (inside the jaws the pads' squeeze and friction load the edges too).
+    0 if the span is shorter than the margins."""
+    ten = edge_tension(world, cable)
+    v = world.cable_vertices(cable)
+    if len(ten) != len(v) - 1:
+        return 0.0
+    s = arc_length(v)
+    mid = 0.5 * (s[1:] + s[:-1])
+    h = held_arcs(world, cable)
+    a, b = sorted((h["left"], h["right"]))
+    inside = (mid > a + margin) & (mid < b - margin)
+    return float(ten[inside].max()) if inside.any() else 0.0

@@ -113,7 +113,9 @@ class DualArm:
         return opening_of(float(q))
 
     # --- low level ------------------------------------------------------------------------
-    def _tick(self, targets: dict[str, Pose]) -> None:
+    def tick(self, targets: dict[str, Pose]) -> None:
+        """One control period: IK towards ``targets`` (per arm, a TCP (position, rotation) set
+        point; other arms keep their joint targets), the servos track, physics steps."""
         if targets:
             self.ik.step(targets, self.cfg.control_dt)
         d = self.world.data
@@ -126,7 +128,7 @@ class DualArm:
     def hold(self, duration: float) -> None:
         """Keep the current joint targets for ``duration`` seconds."""
         for _ in range(max(1, int(round(duration / self.cfg.control_dt)))):
-            self._tick({})
+            self.tick({})
 
     def move_to(
         self,
@@ -162,13 +164,13 @@ class DualArm:
                 a: ((1 - f) * start[a][0] + f * p, slerps[a](f).as_matrix())
                 for a, (p, _) in targets.items()
             }
-            self._tick(step)
+            self.tick(step)
             if guard is not None and guard():
                 return MoveResult(True, self.world.time - t0, self._err(targets))
         for _ in range(int(settle / self.cfg.control_dt)):
             if self._err(targets) < self.cfg.settle_tol:
                 break
-            self._tick(targets)
+            self.tick(targets)
             if guard is not None and guard():
                 return MoveResult(True, self.world.time - t0, self._err(targets))
         return MoveResult(False, self.world.time - t0, self._err(targets))
@@ -185,10 +187,10 @@ class DualArm:
         for k in range(1, n + 1):
             for a, o in openings.items():
                 d.ctrl[self.grip_act[a]] = ctrl_for_opening(start[a] + (o - start[a]) * k / n)
-            self._tick({})
+            self.tick({})
         prev = {a: self.opening(a) for a in openings}
         for _ in range(int(timeout / self.cfg.control_dt)):
-            self._tick({})
+            self.tick({})
             now = {a: self.opening(a) for a in openings}
             if all(abs(now[a] - prev[a]) < 1e-5 for a in openings):
                 break
@@ -242,7 +244,7 @@ class DualArm:
             for a in z_tip:
                 if not touched[a]:
                     cmd[a] = start[a][0] + (goal[a] - start[a][0]) * k / n
-            self._tick({a: (cmd[a], start[a][1]) for a in z_tip})
+            self.tick({a: (cmd[a], start[a][1]) for a in z_tip})
             for a in z_tip:
                 force = np.linalg.norm(self.wrench(a)[:3] - bias[a])
                 if not touched[a] and force > self.cfg.contact_force:
@@ -254,7 +256,7 @@ class DualArm:
             if all(touched.values()):
                 break
         for _ in range(max(1, int(round(settle / self.cfg.control_dt)))):
-            self._tick({a: (cmd[a], start[a][1]) for a in z_tip})
+            self.tick({a: (cmd[a], start[a][1]) for a in z_tip})
         return touched
 
     def close(self, arms: tuple[str, ...] = ARMS) -> None:

@@ -205,7 +205,7 @@ class World:
         return self.camera.project(points)
 
     # --- rendering -------------------------------------------------------------------------
-    def _render(self, camera: str, mode: str) -> np.ndarray:
+    def _render(self, camera: str | mujoco.MjvCamera, mode: str) -> np.ndarray:
         self.check()
         cam = self.camera
         if self._renderer is None:
@@ -237,6 +237,28 @@ class World:
             rng = np.random.default_rng([max(self.scene.seed, 0), self._frame])
             rgb = apply_sensor_model(rgb, self.camera, rng)
         return rgb
+
+    def render_view(
+        self,
+        lookat: tuple[float, float, float] = (0.0, 0.15, 0.0),
+        distance: float = 1.1,
+        azimuth: float = 90.0,
+        elevation: float = -60.0,
+    ) -> np.ndarray:
+        """(H, W, 3) uint8 image from a free viewing camera (no sensor model), for figures and
+        videos: the pile, the target region and the arms at once by default.
+
+        Args:
+            lookat: Point looked at, m.
+            distance: Camera distance from it, m.
+            azimuth: Degrees about the vertical (90: looking along +y).
+            elevation: Degrees (negative: from above).
+        """
+        cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        cam.lookat[:] = lookat
+        cam.distance, cam.azimuth, cam.elevation = distance, azimuth, elevation
+        return self._render(cam, "rgb")
 
     def render_depth(self, camera: str = "rgb") -> np.ndarray:
         """(H, W) float32 depth along the optical axis, m."""
