@@ -18,9 +18,11 @@ def test_demo_runs_the_pipeline_and_writes_every_stage(tmp_path):
     assert rec["n_instances"] >= 1
     if "trial" in rec:  # the plan found a cable: the physics ran and its flags are ordered
         t = rec["trial"]
-        assert (tmp_path / "lift.png").is_file()
-        assert not t["move"] or t["lift"]
-        assert not t["lift"] or t["grasp"]
+        assert (tmp_path / "grasp.png").is_file()
+        assert not t["placed"] or (t["lifted"] and (tmp_path / "place.png").is_file())
+        assert not t["straightened"] or t["lifted"]
+        assert not t["lifted"] or t["grasp"]
+        assert not t["lifted"] or (tmp_path / "force_trace.png").is_file()
         assert rec["failure"] == t["failure"]
     else:
         assert rec["failure"].startswith(("no_plan", "target_not_a_cable"))

@@ -62,6 +62,17 @@ def test_a_pull_far_past_taut_fails_by_the_physics(table3):
     assert r["peak_tension"] >= cfg.tension_max or max(r["slip_mm"].values()) >= 10
 
 
+def test_replaying_force_jump_on_the_longer_pull_finds_the_same_stop(table3):
+    # the same lifted cable and noise stream: until force_jump stops, both pulls are identical
+    from cablesort.control.straighten import ForceJump, replay
+
+    _, _, rows, cfg = table3
+    long, fj = rows["fixed_distance"]["trace"], rows["force_jump"]["trace"]
+    k = replay(ForceJump(cfg.rules.force_jump), long, cfg.stretch.max_pull)
+    assert k == fj["hold_from"] - 1
+    assert long["pulled"][k] == pytest.approx(rows["force_jump"]["pull_mm"], abs=0.05)
+
+
 def test_the_bench_summary_resume_and_fig4(table3, tmp_path):
     out, summary, rows, cfg = table3
     assert summary["force_jump"]["n"] == 1 and summary["fixed_distance"]["n"] == 1

@@ -14,9 +14,10 @@ Every flag is read from the simulation, never from the controller's belief:
   sag between the held points is at most ``sag_max`` (S*), and the cable's largest edge tension
   over the pull and hold stayed below ``tension_max`` (T*, the damage limit);
 - ``placed``: after release, retreat and ``settle``: at least ``region_fraction`` of the cable's
-  vertices in the target region, at least ``lane_fraction`` of the vertices of the piece that
-  was held (the part the robot lays down; the free ends fall where they fall) in its lane, the
-  cable at rest (no vertex
+  vertices in the target region, the piece that was held (the part the robot lays down; the
+  free ends fall where they fall) centred in its lane (its mean y within the lane; a curly
+  piece springs back wider than a 34 mm lane, so ``in_lane``, the share of it inside, is
+  recorded but not required), the cable at rest (no vertex
   faster than ``rest_speed``), no finger touching it, and the piece that was held lying straight
   (its in-plane sag from the chord at most ``straight_tol`` more than the same piece of its
   rest shape has: the rest curl is elastic memory, so a released cable springs back towards it;
@@ -25,6 +26,7 @@ Every flag is read from the simulation, never from the controller's belief:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -72,7 +74,6 @@ class StraightenCfg:
         slip_max: Largest slide of a held point along the cable during pull and hold, m.
         settle: Time after the retreat before ``placed`` is read, s.
         region_fraction: Share of vertices that must lie in the target region.
-        lane_fraction: Share of the held piece's vertices that must lie in the cable's lane.
         rest_speed: No vertex may move faster than this when placed, m/s.
         straight_tol: Largest in-plane sag of the held piece on the table beyond that of its
             rest shape, m.
@@ -90,7 +91,6 @@ class StraightenCfg:
     slip_max: float = 0.010
     settle: float = 1.0
     region_fraction: float = 0.9
-    lane_fraction: float = 0.5
     rest_speed: float = 0.01
     straight_tol: float = 0.01
 
@@ -146,13 +146,16 @@ def _placed(world: Any, prep: PreparedScene, arcs: dict[str, float], cfg: Straig
     yc = lane_centres(region, cfg.place.n_lanes)[lane][1]
     s = arc_length(v)
     piece = (s >= min(arcs.values())) & (s <= max(arcs.values()))
-    in_lane = np.abs(v[piece, 1] - yc) <= 0.5 * lane_width(region, cfg.place.n_lanes)
+    half = 0.5 * lane_width(region, cfg.place.n_lanes)
+    in_lane = np.abs(v[piece, 1] - yc) <= half
+    lane_off = float(abs(v[piece, 1].mean() - yc)) if piece.any() else float("inf")
     touching = any(finger_contacts(world, t).values())
     straight = chord_sag(v, arcs["left"], arcs["right"])[1]
     rest = chord_sag(np.asarray(prep.scene.cables[t].points), arcs["left"], arcs["right"])[1]
     m = {
         "in_region": round(float(inside.mean()), 3),
         "in_lane": round(float(in_lane.mean()), 3) if in_lane.size else 0.0,
+        "lane_offset_mm": _mm(lane_off),
         "rest_speed_mm_s": round(1000 * speed, 2),
         "finger_touch": touching,
         "placed_sag_mm": _mm(straight),
@@ -160,7 +163,7 @@ def _placed(world: Any, prep: PreparedScene, arcs: dict[str, float], cfg: Straig
     }
     ok = (
         m["in_region"] >= cfg.region_fraction
-        and m["in_lane"] >= cfg.lane_fraction
+        and lane_off <= half
         and speed <= cfg.rest_speed
         and not touching
         and straight <= rest + cfg.straight_tol
@@ -173,6 +176,7 @@ def run_straighten(
     rules: tuple[str, ...] = RULES,
     cfg: StraightenCfg | None = None,
     lane: int = 0,
+    snapshot: Callable[[str, Any], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Grasp and lift once, then stretch, check, carry, lower and release once per rule.
 
@@ -183,6 +187,8 @@ def run_straighten(
         rules: Stop rules (:data:`RULES`).
         cfg: Trial settings.
         lane: Target lane (0: the first to fill).
+        snapshot: Called as ``snapshot(stage, world)`` after ``grasp`` and ``lift``, and per
+            rule after ``<rule>:stretched`` and ``<rule>:placed``.
 
     Returns:
         One JSON-ready row per rule: ``seed``, ``rule``, ``pad``, the flags ``grasp``,
@@ -208,7 +214,7 @@ def run_straighten(
     )
     from cablesort.control.ik import Unreachable
     from cablesort.control.motion import DualArm
-    from cablesort.control.place import carry, lane_centres, lower, release
+    from cablesort.control.place import lane_centres, place
     from cablesort.control.straighten import make_rule
     from cablesort.control.stretch import stretch
     from cablesort.error_model import error_preset
@@ -233,15 +239,18 @@ def run_straighten(
     t = prep.target
     radius = prep.scene.cables[t].radius
     rows: list[dict[str, Any]] = []
+    shot = snapshot or (lambda stage, world: None)
     try:
         g = grasp_target(prep, cfg.pad, cfg.descend_depth, base)
         w, arms = g.world, g.arms
+        shot("grasp", w)
         base["slack_mm"] = _mm(
             abs(g.arcs["left"] - g.arcs["right"])
             - float(np.linalg.norm(g.held["left"] - g.held["right"]))
         )
         up = np.array([0.0, 0.0, cfg.lift])
         arms.lift(cfg.lift)
+        shot("lift", w)
         now = held_points(w, t, g.arcs)
         base["lifted"] = bool(
             base["grasp"]
@@ -277,6 +286,7 @@ def run_straighten(
 
             row = {**base, "rule": name, "lane": lane}
             res = stretch(arms, make_rule(name, cfg.rules), cfg.stretch, observe)
+            shot(f"{name}:stretched", w)
             stop_k = max(i for i, r in enumerate(res.trace) if r["phase"] == "pull")
             sag_v, sag_p = cable_sag(w, t)
             arcs = held_arcs(w, t)
@@ -308,15 +318,19 @@ def run_straighten(
                 reason = "ok"
             row["straightened"] = reason == "ok"
             if held:
-                carry(arms, lane_xy, cfg.place.carry_speed)
                 floor = prep.calib.table_z - cfg.descend_depth
-                row["touched_table"] = lower(
-                    arms, {a: floor + prep.error_draw.tcp[a][2] for a in ("left", "right")}
+                row["touched_table"] = place(
+                    arms,
+                    lane_xy,
+                    prep.calib.table_z,
+                    {a: floor + prep.error_draw.tcp[a][2] for a in ("left", "right")},
+                    prep.plan.radius,
+                    cfg.place,
+                    lambda: row.__setitem__("held_at_release", holding(w, t)),  # noqa: B023
                 )
-                row["held_at_release"] = holding(w, t)
-                release(arms, prep.plan.radius, cfg.place)
                 w.step(int(round(cfg.settle / w.model.opt.timestep)))
                 row["placed"], pm = _placed(w, prep, arcs, cfg, lane)
+                shot(f"{name}:placed", w)
                 row.update(pm)
             row["task"] = bool(row["straightened"] and row["placed"])
             if reason == "ok" and not row["placed"]:

@@ -1,4 +1,4 @@
-"""``cablesort demo``: the pipeline so far on one scene, pixels to physics."""
+"""``cablesort demo``: the pipeline so far on one scene and one cable, pixels to physics."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ from cablesort.error_model import ERROR_PRESETS
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "demo", help="pixels to physics on one scene: segment, plan, grasp, lift, move"
+        "demo",
+        help="pixels to physics on one scene: segment, plan, grasp, lift, straighten by force "
+        "jump, carry, release",
     )
     p.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
     add_out(p, "out/demo")
@@ -31,8 +33,17 @@ def run(a: argparse.Namespace) -> None:
 
     r = run_demo(a.seed, a.out, pad=a.pad, model=a.model, checkpoint=a.checkpoint, errors=a.errors)
     t = r.get("trial", {})
-    flags = ", ".join(f"{k} {'yes' if t.get(k) else 'no'}" for k in ("grasp", "lift", "move"))
+    flags = ", ".join(
+        f"{k} {'yes' if t.get(k) else 'no'}" for k in ("grasp", "lifted", "straightened", "placed")
+    )
+    extra = ""
+    if "stop_reason" in t:
+        extra = (
+            f" (stop: {t['stop_reason']} after {t['pull_mm']} mm of pull, slack {t['slack_mm']} "
+            f"mm, sag {t['sag_lift_mm']} -> {t['sag_mm']} mm)"
+        )
     print(
         f"scene {r['seed']}: {r['n_cables']} cables, {r['n_instances']} segmented by {r['model']}; "
-        f"{flags}; failure: {r['failure']} -> {a.out}/demo.json, plan.png, lift.png"
+        f"{flags}{extra}; failure: {r['failure']} -> {a.out}/demo.json, plan.png, "
+        "force_trace.png, place.png"
     )

@@ -4,7 +4,9 @@ The target region (``SceneSpec.target_region``, an x-y rectangle) is cut into ``
 parallel lanes along x; sorted cables lie side by side, one per lane, filled from the middle
 lane outwards (:func:`lane_centres`).
 
-- :func:`carry`: both TCPs move as one rigid body at their lifted height, the pair's midpoint
+- :func:`place` does it all: the pair rises to the carry height (the free ends off the table),
+  is carried, goes down over the lane, is lowered and released.
+- :func:`carry`: both TCPs move as one rigid body at their height, the pair's midpoint
   going straight to the lane centre while the pair turns about the vertical so the chord lies
   along the lane; the grippers' distance stays as it was, so a taut cable stays taut.
 - :func:`lower`: the grasp's guarded descent, each arm stopping when its fingertips meet the
@@ -18,6 +20,7 @@ lane outwards (:func:`lane_centres`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +29,16 @@ from scipy.spatial.transform import Rotation
 from cablesort.control.motion import DualArm, MoveResult
 from cablesort.errors import SpecError
 
-__all__ = ["PlaceCfg", "lane_centres", "lane_width", "carry", "lower", "open_level", "release"]
+__all__ = [
+    "PlaceCfg",
+    "lane_centres",
+    "lane_width",
+    "carry",
+    "lower",
+    "open_level",
+    "release",
+    "place",
+]
 
 SIDES = ("left", "right")
 
@@ -37,7 +49,13 @@ class PlaceCfg:
 
     Attributes:
         n_lanes: Lanes the target region is cut into.
-        carry_speed: Speed of the pair's midpoint (and of its ends while it turns).
+        carry_height: The TCPs rise to this height above the believed table before the carry,
+            so the cable's free ends (up to about 0.28 m below the jaws on a 0.7 m cable) clear
+            the table and the pile instead of trailing over them, m.
+        carry_speed: Speed of the pair's midpoint (and of its ends while it turns), and of the
+            rise and of the descent to ``approach_height``.
+        approach_height: Over the lane the TCPs go down at the carry speed to this height above
+            the believed table; the guarded descent (:func:`lower`) takes over from there, m.
         open_extra: Jaws open to the cable's diameter plus this: 12 mm clear of it on each
             side, twice the pre-grasp's, because a released cable may lie a few mm off the jaws'
             centre (with 6 mm an eagle-claw lip still caught the flank of a cable 2.5 mm off).
@@ -47,7 +65,9 @@ class PlaceCfg:
     """
 
     n_lanes: int = 5
-    carry_speed: float = 0.05
+    carry_height: float = 0.30
+    carry_speed: float = 0.08
+    approach_height: float = 0.05
     open_extra: float = 0.024
     backoff: float = 0.005
     backoff_speed: float = 0.01
@@ -148,6 +168,43 @@ def open_level(arms: DualArm, opening: float, start: float) -> None:
             d.ctrl[arms.grip_act[a]] = ctrl_for_opening(o)
         arms.tick({a: (pose[a][0] - np.array([0.0, 0.0, drop]), pose[a][1]) for a in SIDES})
     arms.hold(0.3)
+
+
+def place(
+    arms: DualArm,
+    lane_xy: np.ndarray,
+    table_z: float,
+    floor: dict[str, float],
+    radius: float,
+    cfg: PlaceCfg,
+    before_release: Callable[[], None] | None = None,
+) -> dict[str, bool]:
+    """Rise, :func:`carry` to ``lane_xy``, go down, :func:`lower` onto the table, :func:`release`.
+
+    Args:
+        arms: Both arms holding the straightened cable.
+        lane_xy: (2,) lane centre, m.
+        table_z: The table height the controller believes in, m.
+        floor: Per arm, the guarded descent's fingertip floor (m; below the believed table).
+        radius: The cable radius the controller believes in, m.
+        cfg: Settings.
+        before_release: Called once the cable is down, before the jaws open.
+
+    Returns:
+        Per arm, whether its guard stopped the lowering (it met the table).
+    """
+    up = {a: np.array([0.0, 0.0, table_z + cfg.carry_height - arms.ik.tcp(a)[0][2]]) for a in SIDES}
+    arms.move(up, speed=cfg.carry_speed)
+    carry(arms, lane_xy, cfg.carry_speed)
+    down = {
+        a: np.array([0.0, 0.0, table_z + cfg.approach_height - arms.ik.tcp(a)[0][2]]) for a in SIDES
+    }
+    arms.move(down, speed=cfg.carry_speed)
+    touched = lower(arms, floor)
+    if before_release is not None:
+        before_release()
+    release(arms, radius, cfg)
+    return touched
 
 
 def release(arms: DualArm, radius: float, cfg: PlaceCfg) -> None:

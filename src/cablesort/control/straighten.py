@@ -22,6 +22,7 @@ chosen on development seeds (< 10000) before any benchmark ran (``docs/straighte
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -38,6 +39,7 @@ __all__ = [
     "STOP_RULES",
     "make_rule",
     "RuleCfgs",
+    "replay",
 ]
 
 
@@ -237,3 +239,29 @@ def make_rule(name: str, cfgs: RuleCfgs | None = None) -> StopRule:
     if name not in STOP_RULES:
         raise SpecError("rule", f"unknown stop rule {name!r}; one of {', '.join(STOP_RULES)}")
     return STOP_RULES[name](getattr(cfgs or RuleCfgs(), name))
+
+
+def replay(rule: StopRule, trace: dict[str, Any], limit: float) -> int:
+    """Run a stop rule over a recorded pull; the index of the tick it stops at.
+
+    A rule is causal and every rule sees the same readings until it stops (the same physics and
+    noise stream from the same lifted state), so replaying it on a longer pull's trace gives
+    the tick where it would have stopped: this is how the settings were chosen on development
+    seeds (``docs/straightening.md``).
+
+    Args:
+        rule: A fresh rule.
+        trace: Columns of a Table III row's ``trace``: ``f_left`` / ``f_right`` (the
+            bias-compensated force magnitudes, N) and ``pulled`` (mm), per tick of the pull.
+        limit: Maximum pull, m.
+
+    Returns:
+        The stop tick; the last tick of the pull if it never stops.
+    """
+    n = int(trace.get("hold_from", len(trace["pulled"])))
+    rule.reset({"left": np.zeros((1, 3)), "right": np.zeros((1, 3))})  # f is compensated
+    for k in range(n):
+        reads = {a: np.array([0.0, 0.0, trace[f"f_{a}"][k]]) for a in ("left", "right")}
+        if rule.update(reads, trace["pulled"][k] / 1000.0, limit):
+            return k
+    return n - 1
