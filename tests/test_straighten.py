@@ -116,3 +116,16 @@ def test_sag_vertical_and_perpendicular_differ_for_a_sloped_chord():
     v, p = chord_sag(pts, 0, 10)
     assert v == pytest.approx(0.02, abs=1e-9)  # chord at x = 0.1 is at 0.11
     assert p < v  # perpendicular distance to a sloped line is shorter
+
+
+def test_lanes_fill_from_the_middle_outwards():
+    from cablesort.control.place import lane_centres, lane_width
+
+    region = (-0.45, 0.25, 0.45, 0.42)
+    c = lane_centres(region, 5)
+    w = lane_width(region, 5)
+    assert w == pytest.approx(0.034)
+    assert np.allclose(c[:, 0], 0.0)
+    assert c[0, 1] == pytest.approx(0.335)  # the middle lane first
+    assert c[1, 1] == pytest.approx(0.335 + w) and c[2, 1] == pytest.approx(0.335 - w)
+    assert sorted(np.round(c[:, 1], 4)) == sorted(np.round(0.25 + w * (np.arange(5) + 0.5), 4))

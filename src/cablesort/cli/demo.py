@@ -42,8 +42,15 @@ def run(a: argparse.Namespace) -> None:
             f" (stop: {t['stop_reason']} after {t['pull_mm']} mm of pull, slack {t['slack_mm']} "
             f"mm, sag {t['sag_lift_mm']} -> {t['sag_mm']} mm)"
         )
+    from pathlib import Path
+
+    pics = [
+        n
+        for n in ("plan", "grasp", "lift", "stretch", "place", "force_trace")
+        if (Path(a.out) / f"{n}.png").is_file()
+    ]
     print(
         f"scene {r['seed']}: {r['n_cables']} cables, {r['n_instances']} segmented by {r['model']}; "
-        f"{flags}{extra}; failure: {r['failure']} -> {a.out}/demo.json, plan.png, "
-        "force_trace.png, place.png"
+        f"{flags}{extra}; failure: {r['failure']} -> {a.out}/demo.json, "
+        + ", ".join(f"{n}.png" for n in pics)
     )
