@@ -152,7 +152,9 @@ def _median(vals: list[float]) -> float | None:
 def summarize_table3(rows: list[dict[str, Any]], rules: tuple[str, ...]) -> dict[str, Any]:
     """Per rule: ``straighten`` (= the straightened rate), ``placed`` and ``task`` over all
     trials with 95 % Wilson intervals, ``lifted``; ``sag_mm``: mean vertical sag after the hold
-    over the trials still held by both grippers then (``n_sag`` of them), and its median; the
+    over the trials still held by both grippers then (``n_sag`` of them), and its median;
+    ``sag_perp_mm`` and its median: the same for the 3D distance from the chord (in-plane curl
+    included); the
     medians of slack, pull, stop force and peak tension; and the counts of each reason and stop
     reason."""
     summary: dict[str, Any] = {}
@@ -171,6 +173,9 @@ def summarize_table3(rows: list[dict[str, Any]], rules: tuple[str, ...]) -> dict
         s["sag_mm"] = round(statistics.fmean(sags), 2) if sags else None
         s["sag_median_mm"] = _median(sags)
         s["n_sag"] = len(sags)
+        perp = [r["sag_perp_mm"] for r in held if r.get("sag_perp_mm") is not None]
+        s["sag_perp_mm"] = round(statistics.fmean(perp), 2) if perp else None
+        s["sag_perp_median_mm"] = _median(perp)
         lifted = [r for r in rs if r.get("lifted")]
         s["slack_median_mm"] = _median([r["slack_mm"] for r in lifted if "slack_mm" in r])
         s["pull_median_mm"] = _median([r["pull_mm"] for r in lifted if "pull_mm" in r])
@@ -211,7 +216,8 @@ def format_table3(summary: dict[str, Any]) -> str:
         if rule in summary:
             s = summary[rule]
             lines.append(
-                f"  {rule}: reasons {s['reasons']}; stops {s['stop_reasons']}; median pull "
+                f"  {rule}: reasons {s['reasons']}; stops {s['stop_reasons']}; 3D sag mean "
+                f"{s.get('sag_perp_mm')} mm (median {s.get('sag_perp_median_mm')}); median pull "
                 f"{s['pull_median_mm']} mm, stop force {s['stop_force_median_N']} N, peak "
                 f"tension {s['peak_tension_median_N']} N, slack {s['slack_median_mm']} mm"
             )
