@@ -1,11 +1,11 @@
-"""``cablesort demo``: the whole pipeline that exists so far, on one scene, from pixels to physics.
+"""``cablesort demo``: one sorting episode of one scene, from pixels to physics.
 
-Settle a seeded pile → render the calibrated camera → segment with the shipped model (no ground
-truth) → skeletons, crossings, over/under → grasp pair lifted to 3D → both arms grasp and lift
-10 cm → stretch until the bilateral force jump → carry to the first lane of the target region,
-lower, release in three phases (:func:`cablesort.straightening.run_straighten`). One cable, one
-pass: the perceive-act loop over the whole pile is a later issue; the demo reports honestly
-where it stops.
+Settle a seeded pile; then, step after step (:func:`cablesort.episode.run_episode`): render the
+calibrated camera with the arms out of view → segment with the shipped model (no ground truth) →
+skeletons, crossings, over/under → a grasp pair lifted to 3D → both arms grasp and lift 10 cm →
+stretch until the bilateral force jump → carry to the next lane of the target region, lower,
+release in three phases → observe again, until the pile is sorted, nothing graspable is left, or
+the step budget is spent. The demo reports honestly where it stops.
 """
 
 from __future__ import annotations
@@ -17,6 +17,14 @@ from cablesort.io import atomic_write_json, ensure_writable_dir, write_png
 
 __all__ = ["run_demo"]
 
+_STAGE_CAPTION = {
+    "observe": "grasping",
+    "grasp": "lifting",
+    "lift": "stretching until the force jump",
+    "stretched": "carrying, lowering, releasing",
+    "placed": "back home",
+}
+
 
 def run_demo(
     seed: int = 0,
@@ -25,56 +33,88 @@ def run_demo(
     model: str = "fastseg",
     checkpoint: str | None = None,
     errors: str = "realistic",
+    max_steps: int = 8,
+    video: bool = True,
+    fps: float = 4.0,
+    progress: Any = None,
 ) -> dict[str, Any]:
-    """Run the demo; writes pictures and ``demo.json`` to ``out`` and returns the record.
+    """Run the demo; writes pictures, the video and ``episode.json`` to ``out``.
 
-    Files: ``scene.png`` (camera image), ``segmentation.png`` (model masks), ``plan.png``
-    (Fig. 3 style: masks, centerlines, crossings, grasp points, tangents), ``grasp.png`` /
-    ``lift.png`` / ``stretch.png`` / ``place.png`` (an overview of pile, arms and target region
-    after each stage), ``force_trace.png`` (Fig. 4 style) and ``demo.json``.
+    Files: ``scene.png`` (the first camera image), per step ``k``: ``step{k}_plan.png``
+    (Fig. 3 style: masks, centerlines, crossings, grasp points), ``step{k}_done.png`` (an
+    overview of pile, arms and target region after the step), ``step{k}_force.png`` (Fig. 4
+    style, when the cable was lifted and stretched); ``episode.mp4`` (scene camera | overview,
+    the step written on each frame, real time at ``fps``); ``episode.json``
+    (:func:`~cablesort.episode.run_episode`'s record).
+
+    Args:
+        seed: Scene seed.
+        out: Output folder.
+        pad: Fingertip pad.
+        model: Registered segmenter.
+        checkpoint: Its checkpoint (default: shipped).
+        errors: Error preset.
+        max_steps: Picks at most.
+        video: Write ``episode.mp4``.
+        fps: Video frames per simulated second.
+        progress: Called with a line after each step (e.g. ``print``).
+
+    Raises:
+        SpecError: an unknown model, pad or error preset, or a missing checkpoint (before any
+            physics).
     """
-    from cablesort.geometry import label_image
+    import dataclasses
+
+    from cablesort.episode import EpisodeCfg, run_episode
+    from cablesort.error_model import error_preset
     from cablesort.perception.segmenter import get_segmenter
-    from cablesort.pipeline import prepare_scene
-    from cablesort.straightening import StraightenCfg, run_straighten
-    from cablesort.viz import overlay_instances, overlay_plan
+    from cablesort.plots import plot_force_trace
+    from cablesort.sim.gripper import GripperCfg
+    from cablesort.straightening import StraightenCfg
+    from cablesort.video import VideoRecorder
+    from cablesort.viz import overlay_plan
 
     root = ensure_writable_dir(out)
     seg = get_segmenter(model, checkpoint)  # fail before any physics if the model is missing
-    prep = prepare_scene(seed, seg, errors=errors)  # settle, render, segment, structure, plan
-    scene, rgb, masks, plan = prep.scene, prep.rgb, prep.masks, prep.plan
-    write_png(root / "scene.png", rgb)
-    lab = label_image(masks, rgb.shape[:2])
-    write_png(root / "segmentation.png", overlay_instances(rgb, lab))
-    write_png(root / "plan.png", overlay_plan(rgb, prep.structure, plan))
-    rec: dict[str, Any] = {
-        "seed": seed,
-        "model": model,
-        "pad": pad,
-        "errors": errors,
-        "n_cables": scene.n_cables,
-        "n_instances": len(masks),
-        "plan": plan.to_dict(),
-    }
-    target = prep.target  # the true cable the model's target mask shows
-    rec["target_cable"] = target
-    if target < 0:
-        rec["failure"] = f"no_plan:{plan.reason}" if not plan.ok else "target_not_a_cable"
-    else:
-        names = {"force_jump:stretched": "stretch", "force_jump:placed": "place"}
+    error_preset(errors)
+    GripperCfg(pad=pad).validate()
+    cfg = EpisodeCfg(errors=errors, max_steps=max_steps, straighten=StraightenCfg(pad=pad))
+    rec_video = VideoRecorder(fps) if video else None
 
-        def shot(stage: str, world: Any) -> None:
-            write_png(root / f"{names.get(stage, stage)}.png", world.render_view())
+    def on_plan(k: int, rgb: Any, structure: Any, plan: Any) -> None:
+        if k == 0:
+            write_png(root / "scene.png", rgb)
+        write_png(root / f"step{k}_plan.png", overlay_plan(rgb, structure, plan))
 
-        (row,) = run_straighten(prep, ("force_jump",), StraightenCfg(pad=pad), snapshot=shot)
-        if row.get("trace"):
-            from cablesort.plots import plot_force_trace
+    def shot(stage: str, world: Any) -> None:
+        k, _, name = stage.partition(":")
+        name = name.split(":")[-1]
+        if rec_video is not None:
+            rec_video.caption = f"step {k}: {_STAGE_CAPTION.get(name, name)}"
+            rec_video.grab(world)
+        if name == "placed":
+            write_png(root / f"step{k}_done.png", world.render_view())
 
-            plot_force_trace(row, root / "force_trace.png")
-        rec["trial"] = row
-        rec["failure"] = row["failure"]
-    t = rec.get("trial", {})
-    stages = [k for k in ("grasp", "lifted", "straightened", "placed") if t.get(k)]
-    rec["reached"] = stages[-1] if stages else rec["failure"] or "nothing"
-    atomic_write_json(root / "demo.json", rec, indent=1)
+    rec = run_episode(
+        seed,
+        seg,
+        cfg,
+        snapshot=shot,
+        progress=progress,
+        on_plan=on_plan,
+        on_tick=rec_video,
+    )
+    rec["model"] = model
+    for row, trace in zip(rec["steps"], rec["traces"], strict=True):
+        if trace:
+            plot_force_trace(
+                {**row, "seed": seed, "rule": cfg.rule, "trace": trace},
+                root / f"step{row['step']}_force.png",
+            )
+    if rec_video is not None:
+        path = rec_video.write(root / "episode.mp4")
+        rec["video"] = None if path is None else path.name
+        rec["video_frames"] = len(rec_video.frames)
+    rec["settings"] = dataclasses.asdict(cfg)
+    atomic_write_json(root / "episode.json", rec, indent=1)
     return rec

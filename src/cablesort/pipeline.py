@@ -36,6 +36,7 @@ __all__ = [
     "true_cable",
     "prepare_scene",
     "robot_world",
+    "world_with_pile",
     "run_trial",
     "STAGES",
     "REASONS",
@@ -214,18 +215,24 @@ def prepare_scene(
 
 def robot_world(prep: PreparedScene, robot: Any) -> Any:
     """A :class:`~cablesort.sim.world.World` with the robot, holding the settled pile of
-    ``prep`` (the cable dofs come first in both models)."""
+    ``prep`` (:func:`world_with_pile`)."""
+    return world_with_pile(prep.scene, prep.state, robot)
+
+
+def world_with_pile(scene: Any, state: PileState, robot: Any) -> Any:
+    """A :class:`~cablesort.sim.world.World` of ``scene`` with the robot at home, holding the
+    settled pile ``state`` (the cable dofs come first in both models)."""
     import mujoco
 
     from cablesort.sim.world import World
 
-    w = World(prep.scene, robot=robot)
+    w = World(scene, robot=robot)
     arm0 = w.model.joint("left_shoulder_pan_joint").id
     nq_c, nv_c = int(w.model.jnt_qposadr[arm0]), int(w.model.jnt_dofadr[arm0])
-    w.data.qpos[:nq_c] = prep.state.qpos[:nq_c]
-    w.data.qvel[:nv_c] = prep.state.qvel[:nv_c]
-    if prep.state.plastic is not None:
-        w.data.plastic[:] = prep.state.plastic
+    w.data.qpos[:nq_c] = state.qpos[:nq_c]
+    w.data.qvel[:nv_c] = state.qvel[:nv_c]
+    if state.plastic is not None:
+        w.data.plastic[:] = state.plastic
     mujoco.mj_forward(w.model, w.data)
     return w
 
@@ -262,9 +269,15 @@ def plan_refusal(prep: PreparedScene) -> dict[str, str] | None:
 
 
 def grasp_target(
-    prep: PreparedScene, pad: str, descend_depth: float, rec: dict[str, Any]
+    prep: PreparedScene,
+    pad: str,
+    descend_depth: float,
+    rec: dict[str, Any],
+    world: Any = None,
+    arms: Any = None,
 ) -> Grasped:
-    """Approach, guarded descent and closing on the planned pair, in a fresh robot world.
+    """Approach, guarded descent and closing on the planned pair, in a fresh robot world (or in
+    ``world`` with its ``arms``, both given: an episode's next pick).
 
     Records into ``rec``: ``touched``, ``plan_axis_mm``, ``exec_offset_mm``,
     ``axis_offset_mm``, ``contacts_after_close``, ``grasp`` and ``pinch_mm``
@@ -285,9 +298,12 @@ def grasp_target(
     from cablesort.sim.robot import RobotCfg
 
     plan, target = prep.plan, prep.target
-    robot = RobotCfg(gripper=GripperCfg(pad=pad))
-    w = robot_world(prep, robot)
-    arms = DualArm(w, robot, ft=error_preset(prep.errors).ft, seed=prep.seed)
+    if world is None:
+        robot = RobotCfg(gripper=GripperCfg(pad=pad))
+        w = robot_world(prep, robot)
+        arms = DualArm(w, robot, ft=error_preset(prep.errors).ft, seed=prep.seed)
+    else:
+        w = world
     order = np.argsort(plan.xyz[:, 0])  # the left arm takes the point with smaller x
     # where each gripper really goes when told the planned point: plus its TCP offset
     planned = {"left": plan.xyz[order[0]], "right": plan.xyz[order[1]]}

@@ -38,7 +38,14 @@ from cablesort.control.straighten import STOP_RULES, RuleCfgs
 from cablesort.control.stretch import StretchCfg
 from cablesort.pipeline import PreparedScene, grasp_target, plan_refusal
 
-__all__ = ["StraightenCfg", "RULES", "STRAIGHTEN_REASONS", "run_straighten"]
+__all__ = [
+    "StraightenCfg",
+    "RULES",
+    "STRAIGHTEN_REASONS",
+    "run_straighten",
+    "straighten_and_place",
+    "slack_mm",
+]
 
 RULES = tuple(STOP_RULES)
 """The stop rules a trial compares, in table order."""
@@ -97,6 +104,13 @@ class StraightenCfg:
 
 def _mm(v: float) -> float:
     return round(1000 * float(v), 2)
+
+
+def slack_mm(g: Any) -> float:
+    """Arc length minus chord (mm) between the cable points in the jaws of a
+    :class:`~cablesort.pipeline.Grasped` at closing."""
+    arc = abs(g.arcs["left"] - g.arcs["right"])
+    return _mm(arc - float(np.linalg.norm(g.held["left"] - g.held["right"])))
 
 
 def _edge_strain(world: Any, cable: int) -> float:
@@ -171,6 +185,105 @@ def _placed(world: Any, prep: PreparedScene, arcs: dict[str, float], cfg: Straig
     return ok, m
 
 
+def straighten_and_place(
+    w: Any,
+    arms: Any,
+    prep: PreparedScene,
+    name: str,
+    cfg: StraightenCfg,
+    lane: int,
+    base: dict[str, Any],
+    shot: Callable[[str, Any], None],
+) -> dict[str, Any]:
+    """One rule's part of a trial on a lifted cable: stretch, hold, the straightened check,
+    then (if still held) rise, carry, lower, release and the placed check.
+
+    Args:
+        w: The world, the cable ``prep.target`` lifted by both grippers.
+        arms: Its arms.
+        prep: The scene and plan the cable was grasped from.
+        name: Stop rule.
+        cfg: Trial settings.
+        lane: Target lane.
+        base: Fields every row starts with (the grasp's and lift's).
+        shot: ``shot(stage, world)`` after ``<rule>:stretched`` and ``<rule>:placed``.
+
+    Returns:
+        The row (:func:`run_straighten` lists its fields).
+    """
+    from cablesort.control.flags import cable_sag, held_arcs, holding, span_tension
+    from cablesort.control.place import lane_centres, place
+    from cablesort.control.straighten import make_rule
+    from cablesort.control.stretch import stretch
+
+    t = prep.target
+    lane_xy = lane_centres(prep.scene.target_region, cfg.place.n_lanes)[lane]
+    t0 = w.time
+    s_start = held_arcs(w, t)
+
+    def observe() -> dict[str, Any]:
+        return {
+            "tension": round(span_tension(w, t), 3),
+            "sag": _mm(cable_sag(w, t)[0]),
+        }
+
+    row = {**base, "rule": name, "lane": lane}
+    res = stretch(arms, make_rule(name, cfg.rules), cfg.stretch, observe)
+    shot(f"{name}:stretched", w)
+    stop_k = max(i for i, r in enumerate(res.trace) if r["phase"] == "pull")
+    sag_v, sag_p = cable_sag(w, t)
+    arcs = held_arcs(w, t)
+    slip = {a: abs(arcs[a] - s_start[a]) for a in arcs}
+    peak_t = max(r["tension"] for r in res.trace)
+    row.update(
+        stop_reason=res.reason,
+        pull_mm=_mm(res.pulled),
+        stop_force={a: round(v, 3) for a, v in res.stop_force.items()},
+        peak_force={a: max(r["f"][a] for r in res.trace) for a in ("left", "right")},
+        peak_tension=round(peak_t, 2),
+        strain=round(_edge_strain(w, t), 6),
+        slip_mm={a: _mm(v) for a, v in slip.items()},
+        sag_stop_mm=res.trace[stop_k]["sag"],
+        sag_mm=_mm(sag_v),
+        sag_perp_mm=_mm(sag_p),
+        trace=_columns(res.trace),
+    )
+    held = holding(w, t)
+    if not held:
+        reason = "let_go"
+    elif max(slip.values()) > cfg.slip_max:
+        reason = "slipped"
+    elif peak_t >= cfg.tension_max:
+        reason = "over_tension"
+    elif sag_v > cfg.sag_max:
+        reason = "sagging"
+    else:
+        reason = "ok"
+    row["straightened"] = reason == "ok"
+    if held:
+        floor = prep.calib.table_z - cfg.descend_depth
+        row["touched_table"] = place(
+            arms,
+            lane_xy,
+            prep.calib.table_z,
+            {a: floor + prep.error_draw.tcp[a][2] for a in ("left", "right")},
+            prep.plan.radius,
+            cfg.place,
+            lambda: row.__setitem__("held_at_release", holding(w, t)),
+        )
+        w.step(int(round(cfg.settle / w.model.opt.timestep)))
+        row["placed"], pm = _placed(w, prep, arcs, cfg, lane)
+        shot(f"{name}:placed", w)
+        row.update(pm)
+    row["task"] = bool(row["straightened"] and row["placed"])
+    if reason == "ok" and not row["placed"]:
+        reason = "not_placed"
+    row["reason"] = reason
+    row["failure"] = None if row["task"] else reason
+    row["sim_time"] = round(w.time - t0, 3)
+    return row
+
+
 def run_straighten(
     prep: PreparedScene,
     rules: tuple[str, ...] = RULES,
@@ -206,17 +319,12 @@ def run_straighten(
     from cablesort.control.flags import (
         cable_sag,
         held_above_table,
-        held_arcs,
         held_points,
         holding,
-        span_tension,
         travelled,
     )
     from cablesort.control.ik import Unreachable
     from cablesort.control.motion import DualArm
-    from cablesort.control.place import lane_centres, place
-    from cablesort.control.straighten import make_rule
-    from cablesort.control.stretch import stretch
     from cablesort.error_model import error_preset
     from cablesort.errors import SimulationUnstable, SpecError
 
@@ -244,10 +352,7 @@ def run_straighten(
         g = grasp_target(prep, cfg.pad, cfg.descend_depth, base)
         w, arms = g.world, g.arms
         shot("grasp", w)
-        base["slack_mm"] = _mm(
-            abs(g.arcs["left"] - g.arcs["right"])
-            - float(np.linalg.norm(g.held["left"] - g.held["right"]))
-        )
+        base["slack_mm"] = slack_mm(g)
         up = np.array([0.0, 0.0, cfg.lift])
         arms.lift(cfg.lift)
         shot("lift", w)
@@ -269,75 +374,12 @@ def run_straighten(
         mujoco.mj_getState(w.model, w.data, state, spec)
         plastic = w.data.plastic.copy()
         robot, ft = arms.robot, error_preset(prep.errors).ft
-        lane_xy = lane_centres(prep.scene.target_region, cfg.place.n_lanes)[lane]
         for name in rules:
             mujoco.mj_setState(w.model, w.data, state, spec)
             w.data.plastic[:] = plastic
             mujoco.mj_forward(w.model, w.data)
-            t0 = w.time
             arms = DualArm(w, robot, ft=ft, seed=prep.seed)
-            s_start = held_arcs(w, t)
-
-            def observe() -> dict[str, Any]:
-                return {
-                    "tension": round(span_tension(w, t), 3),  # noqa: B023
-                    "sag": _mm(cable_sag(w, t)[0]),  # noqa: B023
-                }
-
-            row = {**base, "rule": name, "lane": lane}
-            res = stretch(arms, make_rule(name, cfg.rules), cfg.stretch, observe)
-            shot(f"{name}:stretched", w)
-            stop_k = max(i for i, r in enumerate(res.trace) if r["phase"] == "pull")
-            sag_v, sag_p = cable_sag(w, t)
-            arcs = held_arcs(w, t)
-            slip = {a: abs(arcs[a] - s_start[a]) for a in arcs}
-            peak_t = max(r["tension"] for r in res.trace)
-            row.update(
-                stop_reason=res.reason,
-                pull_mm=_mm(res.pulled),
-                stop_force={a: round(v, 3) for a, v in res.stop_force.items()},
-                peak_force={a: max(r["f"][a] for r in res.trace) for a in ("left", "right")},
-                peak_tension=round(peak_t, 2),
-                strain=round(_edge_strain(w, t), 6),
-                slip_mm={a: _mm(v) for a, v in slip.items()},
-                sag_stop_mm=res.trace[stop_k]["sag"],
-                sag_mm=_mm(sag_v),
-                sag_perp_mm=_mm(sag_p),
-                trace=_columns(res.trace),
-            )
-            held = holding(w, t)
-            if not held:
-                reason = "let_go"
-            elif max(slip.values()) > cfg.slip_max:
-                reason = "slipped"
-            elif peak_t >= cfg.tension_max:
-                reason = "over_tension"
-            elif sag_v > cfg.sag_max:
-                reason = "sagging"
-            else:
-                reason = "ok"
-            row["straightened"] = reason == "ok"
-            if held:
-                floor = prep.calib.table_z - cfg.descend_depth
-                row["touched_table"] = place(
-                    arms,
-                    lane_xy,
-                    prep.calib.table_z,
-                    {a: floor + prep.error_draw.tcp[a][2] for a in ("left", "right")},
-                    prep.plan.radius,
-                    cfg.place,
-                    lambda: row.__setitem__("held_at_release", holding(w, t)),  # noqa: B023
-                )
-                w.step(int(round(cfg.settle / w.model.opt.timestep)))
-                row["placed"], pm = _placed(w, prep, arcs, cfg, lane)
-                shot(f"{name}:placed", w)
-                row.update(pm)
-            row["task"] = bool(row["straightened"] and row["placed"])
-            if reason == "ok" and not row["placed"]:
-                reason = "not_placed"
-            row["reason"] = reason
-            row["failure"] = None if row["task"] else reason
-            row["sim_time"] = round(w.time - t0, 3)
+            row = straighten_and_place(w, arms, prep, name, cfg, lane, base, shot)
             rows.append(row)
         w.close()
     except Unreachable as e:

@@ -1,4 +1,4 @@
-"""``cablesort demo``: the pipeline so far on one scene and one cable, pixels to physics."""
+"""``cablesort demo``: one sorting episode of one scene, pixels to physics."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from cablesort.error_model import ERROR_PRESETS
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demo",
-        help="pixels to physics on one scene: segment, plan, grasp, lift, straighten by force "
-        "jump, carry, release",
+        help="sort one scene, pixels to physics: observe, segment, plan, grasp, lift, "
+        "straighten by force jump, carry, release, repeat; video and episode.json",
     )
     p.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
     add_out(p, "out/demo")
@@ -25,32 +25,30 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         choices=sorted(ERROR_PRESETS),
         help="perception-to-action errors (default realistic; none: the controller is exact)",
     )
+    p.add_argument("--max-steps", type=int, default=8, help="picks at most (default 8)")
+    p.add_argument("--no-video", action="store_true", help="skip episode.mp4 (faster)")
     p.set_defaults(func=run)
 
 
 def run(a: argparse.Namespace) -> None:
     from cablesort.demo import run_demo
+    from cablesort.errors import SpecError
 
-    r = run_demo(a.seed, a.out, pad=a.pad, model=a.model, checkpoint=a.checkpoint, errors=a.errors)
-    t = r.get("trial", {})
-    flags = ", ".join(
-        f"{k} {'yes' if t.get(k) else 'no'}" for k in ("grasp", "lifted", "straightened", "placed")
+    if a.max_steps < 1:
+        raise SpecError("--max-steps", f"must be >= 1, got {a.max_steps}")
+    r = run_demo(
+        a.seed,
+        a.out,
+        pad=a.pad,
+        model=a.model,
+        checkpoint=a.checkpoint,
+        errors=a.errors,
+        max_steps=a.max_steps,
+        video=not a.no_video,
+        progress=print,
     )
-    extra = ""
-    if "stop_reason" in t:
-        extra = (
-            f" (stop: {t['stop_reason']} after {t['pull_mm']} mm of pull, slack {t['slack_mm']} "
-            f"mm, sag {t['sag_lift_mm']} -> {t['sag_mm']} mm)"
-        )
-    from pathlib import Path
-
-    pics = [
-        n
-        for n in ("plan", "grasp", "lift", "stretch", "place", "force_trace")
-        if (Path(a.out) / f"{n}.png").is_file()
-    ]
     print(
-        f"scene {r['seed']}: {r['n_cables']} cables, {r['n_instances']} segmented by {r['model']}; "
-        f"{flags}{extra}; failure: {r['failure']} -> {a.out}/demo.json, "
-        + ", ".join(f"{n}.png" for n in pics)
+        f"scene {r['seed']}: {r['n_sorted']} of {r['n_cables']} cables sorted in "
+        f"{len(r['steps'])} steps ({r['sim_time']:.0f} s simulated); end: {r['end']} -> "
+        f"{a.out}/episode.json" + (f", {a.out}/{r['video']}" if r.get("video") else "")
     )

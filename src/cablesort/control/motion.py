@@ -93,6 +93,7 @@ class DualArm:
         self.grip_act = {a: world.model.actuator(f"{a}_grip").id for a in ARMS}
         self.trace: list[tuple[float, np.ndarray, np.ndarray]] = []  # (t, F_left, F_right)
         self.record = False
+        self.on_tick: Callable[[World], None] | None = None  # e.g. a video recorder
 
     # --- reading the robot --------------------------------------------------------------
     def tcp(self, arm: str) -> Pose:
@@ -124,6 +125,8 @@ class DualArm:
         self.world.step(self.n_sub)
         if self.record:
             self.trace.append((self.world.time, self.wrench("left"), self.wrench("right")))
+        if self.on_tick is not None:
+            self.on_tick(self.world)
 
     def hold(self, duration: float) -> None:
         """Keep the current joint targets for ``duration`` seconds."""
@@ -291,6 +294,8 @@ class DualArm:
                 q = start[a] + (q_home[a] - start[a]) * k / n
                 d.ctrl[self.act[a]] = q
             self.world.step(self.n_sub)
+            if self.on_tick is not None:
+                self.on_tick(self.world)
         mujoco.mj_forward(self.world.model, d)
         self.ik.sync(self.world.model, d)
         return MoveResult(False, 2.0, 0.0)
