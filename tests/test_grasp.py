@@ -36,12 +36,18 @@ def test_lift_inverts_projection():
     np.testing.assert_allclose(cal.lift(uv, 0.004), pts, atol=1e-9)
 
 
-def test_single_long_cable_gets_a_valid_pair(calib):
+def _straight_cable(calib: Calibration, half: float):
+    """Structure of one straight 9 px wide cable, ``2 * half`` m long, across the image
+    centre; and its mask."""
     k = px_per_m(calib)
-    x0, x1 = int(W / 2 - 0.2 * k), int(W / 2 + 0.2 * k)  # a 40 cm straight cable
+    x0, x1 = int(W / 2 - half * k), int(W / 2 + half * k)
     m = np.zeros((H, W), np.uint8)
     cv2.line(m, (x0, H // 2), (x1, H // 2), 1, 9)
-    st = analyze(np.full((H, W, 3), 120, np.uint8), [m.astype(bool)])
+    return analyze(np.full((H, W, 3), 120, np.uint8), [m.astype(bool)]), m
+
+
+def test_single_long_cable_gets_a_valid_pair(calib):
+    st, m = _straight_cable(calib, 0.2)  # a 40 cm straight cable
     cfg = GraspCfg()
     plan = plan_grasp(st, calib, cfg)
     assert plan.ok and plan.target == 0 and plan.target_reason == "uncovered"
@@ -281,3 +287,15 @@ def test_structure_bench_matches_crossings_and_scores_over_under():
     assert r["n_matched"] == 1 and r["n_over_under_ok"] == 0  # the image says the opposite
     far = {**gt, "crossings": [{**gt["crossings"][0], "uv": [10.0, 10.0]}]}  # not visible
     assert evaluate_image(img, pred, far, masks, cal)["n_gt_crossings"] == 0
+
+
+def test_points_to_avoid_move_the_pair(calib):
+    st, _ = _straight_cable(calib, 0.25)  # a 50 cm straight cable
+    cfg = GraspCfg()
+    first = plan_grasp(st, calib, cfg)
+    assert plan_grasp(st, calib, cfg, avoid=None).xyz.tolist() == first.xyz.tolist()
+    again = plan_grasp(st, calib, cfg, avoid=first.xyz[:, :2])  # a grasp there failed
+    assert again.ok
+    for p in again.xyz:
+        d = np.linalg.norm(first.xyz[:, :2] - p[:2], axis=1).min()
+        assert d >= cfg.avoid_margin - cfg.spacing

@@ -4,11 +4,12 @@ step budget is spent.
 
 Every observation is a camera image of the world as it is now (the arms at home, out of view);
 the controller plans on it through the calibration it believes in; every outcome is read from
-the physics. A failed grasp is simply followed by the next observation: the planner sees the
-pile as the failure left it and tries again (bounded by ``max_steps`` and by
-``max_failed_in_row``). Cables already lying in
-the target region are not picked again: the controller knows where the region is and drops
-instances whose centre lies in it.
+the physics. A failed grasp is followed by the next observation: the planner sees the pile as
+the failure left it and plans again, keeping its grasp points away from those of every pick
+that did not lift its cable (``GraspCfg.avoid_margin``): the same calibration error would
+repeat the same failure on the same points. Bounded by ``max_steps`` and
+``max_failed_in_row``. Cables already lying in the target region are not picked again: the
+controller knows where the region is and drops instances whose centre lies in it.
 """
 
 from __future__ import annotations
@@ -153,6 +154,7 @@ def run_episode(
     steps: list[dict[str, Any]] = []
     traces: list[Any] = []
     lane, end, failed_in_row = 0, "max_steps", 0
+    failed_at: list[np.ndarray] = []  # x-y of grasp points that did not lift their cable
     try:
         for k in range(cfg.max_steps):
             if w.time >= cfg.sim_budget:
@@ -170,7 +172,8 @@ def run_episode(
             else:
                 masks = [i.mask for i in segmenter.predict(rgb)]
             masks = _outside_region(masks, calib, region)
-            st, plan = plan_image(rgb, masks, calib)
+            avoid = np.array(failed_at) if failed_at else None
+            st, plan = plan_image(rgb, masks, calib, avoid=avoid)
             if on_plan is not None:
                 on_plan(k, rgb, st, plan)
             if not plan.ok:
@@ -224,6 +227,8 @@ def run_episode(
             row["sim_time_total"] = round(w.time, 2)
             steps.append(row)
             failed_in_row = 0 if row.get("lifted") else failed_in_row + 1
+            if not row.get("lifted") and plan.ok:
+                failed_at += [p[:2].copy() for p in plan.xyz]
             say(
                 f"step {k}: cable {target} -> {row['reason']}; sorted "
                 f"{len(row['sorted_after'])}/{scene.n_cables} at {w.time:.0f} s simulated"

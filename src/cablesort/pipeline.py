@@ -123,6 +123,7 @@ def plan_image(
     masks: list[np.ndarray],
     calib: Calibration | None,
     cfg: GraspCfg | None = None,
+    avoid: np.ndarray | None = None,
 ) -> tuple[Any, GraspPlan | None]:
     """Structure of the instance masks of one image, and the grasp pair on it.
 
@@ -131,6 +132,8 @@ def plan_image(
         masks: (H, W) bool instance masks.
         calib: The camera over the table; None: structure only (the plan is None).
         cfg: Planner settings.
+        avoid: (K, 2) world x-y points the grasp points must keep away from
+            (:func:`~cablesort.grasp.plan_grasp`).
 
     Returns:
         (:class:`~cablesort.structure.Structure`, :class:`~cablesort.grasp.GraspPlan` or None).
@@ -139,7 +142,7 @@ def plan_image(
     from cablesort.structure import analyze
 
     st = analyze(rgb, masks)
-    return st, (None if calib is None else plan_grasp(st, calib, cfg or GraspCfg()))
+    return st, (None if calib is None else plan_grasp(st, calib, cfg or GraspCfg(), avoid))
 
 
 def settle_and_capture(scene: Any) -> tuple[np.ndarray, np.ndarray, PileState]:

@@ -42,6 +42,8 @@ class GraspCfg:
         comfort_clearance: Clearance beyond which a wider pair is preferred to a safer one.
         spacing: Sample spacing along the lifted centerline.
         tangent_half: Half-window of the tangent estimate along the cable.
+        avoid_margin: Keep-out (horizontal distance) around the points passed as ``avoid``
+            (grasp points that already failed).
     """
 
     d_min: float = 0.12
@@ -52,6 +54,7 @@ class GraspCfg:
     comfort_clearance: float = 0.02
     spacing: float = 0.004
     tangent_half: float = 0.01
+    avoid_margin: float = 0.03
 
 
 @dataclass(frozen=True)
@@ -123,7 +126,11 @@ def _lifted(seg: Segment, calib: Calibration, radius: float, spacing: float):
 
 
 def _try_cable(
-    g: CableGraph, structure: Structure, calib: Calibration, cfg: GraspCfg
+    g: CableGraph,
+    structure: Structure,
+    calib: Calibration,
+    cfg: GraspCfg,
+    avoid: np.ndarray | None = None,
 ) -> tuple[GraspPlan | None, str]:
     if not g.segments:
         return None, "no_segment"
@@ -163,6 +170,9 @@ def _try_cable(
         for p in site_xyz:
             dh = np.linalg.norm(xyz[:, :2] - p[None, :2], axis=1)
             clear = np.minimum(clear, dh - cfg.crossing_margin)
+        for p in avoid if avoid is not None else ():
+            dh = np.linalg.norm(xyz[:, :2] - p[None, :2], axis=1)
+            clear = np.minimum(clear, dh - cfg.avoid_margin)
         if free_px is not None:
             h, w = free_px.shape
             c = np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1)
@@ -211,13 +221,20 @@ def _try_cable(
     return best[1], "ok"
 
 
-def plan_grasp(structure: Structure, calib: Calibration, cfg: GraspCfg | None = None) -> GraspPlan:
+def plan_grasp(
+    structure: Structure,
+    calib: Calibration,
+    cfg: GraspCfg | None = None,
+    avoid: np.ndarray | None = None,
+) -> GraspPlan:
     """Choose the target cable and its two grasp points.
 
     Args:
         structure: Result of :func:`cablesort.structure.analyze`.
         calib: Camera calibration and table height.
         cfg: Planner distances (metres).
+        avoid: (K, 2) world x-y points (m) no grasp point may come within
+            ``cfg.avoid_margin`` of (an episode passes the points of grasps that failed).
 
     Returns:
         The plan; ``plan.ok`` is False with a reason when no valid pair exists.
@@ -231,7 +248,7 @@ def plan_grasp(structure: Structure, calib: Calibration, cfg: GraspCfg | None = 
     considered: dict[int, str] = {}
     last = "segment_too_short"
     for g in order:
-        plan, why = _try_cable(g, structure, calib, cfg)
+        plan, why = _try_cable(g, structure, calib, cfg, avoid)
         if plan is not None:
             reason = "uncovered" if g.n_covering == 0 else "least_covered"
             return GraspPlan(**{**plan.__dict__, "target_reason": reason, "considered": considered})
