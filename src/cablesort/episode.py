@@ -39,6 +39,8 @@ class EpisodeCfg:
         straighten: Grasp, stretch and placing settings (``pad`` among them).
         region_fraction: Share of a cable's vertices in the target region for it to count as
             sorted.
+        disturb_max: Another cable moved farther than this during a step (m, largest vertex
+            displacement) is recorded as dragged along.
     """
 
     rule: str = "force_jump"
@@ -48,6 +50,7 @@ class EpisodeCfg:
     sim_budget: float = 400.0
     straighten: StraightenCfg = field(default_factory=StraightenCfg)
     region_fraction: float = 0.9
+    disturb_max: float = 0.02
 
 
 def sorted_cables(world: Any, region: tuple[float, float, float, float], share: float) -> list[int]:
@@ -103,7 +106,11 @@ def run_episode(
 
     Returns:
         JSON-ready record: ``seed``, ``n_cables``, ``steps`` (one row per pick: the Table III
-        row of that pick without its trace, plus ``step``, ``target`` and ``sorted_after``),
+        row of that pick without its trace, plus ``step``, ``target`` (the true cable the
+        planned instance shows, or the nearest one when ``target_is_cable`` is false),
+        ``moved_mm`` (per cable, its largest vertex displacement over the step), ``dragged``
+        (other cables moved more than ``disturb_max``), ``fell_back`` (lifted but not in the
+        region after the step), ``sorted_after``, ``sim_time_step`` and ``sim_time_total``),
         ``traces`` (per step, its force trace or None), ``sorted`` (the cables in the target
         region at the end), ``n_sorted``, ``cleared`` (all sorted), ``end`` (``sorted``,
         ``no_graspable:<why>``, ``max_steps``, ``gave_up: ...``, ``sim_budget``,
@@ -125,6 +132,7 @@ def run_episode(
         PileState,
         PreparedScene,
         grasp_target,
+        nearest_cable,
         plan_image,
         settle_and_capture,
         true_cable,
@@ -180,15 +188,20 @@ def run_episode(
                 end = f"no_graspable:{plan.reason}"
                 break
             target = true_cable(masks[plan.target], seg, scene.n_cables)
+            is_cable = target >= 0
+            if not is_cable:  # a false instance: the pick still happens; scored on the
+                target = nearest_cable(masks[plan.target], seg)  # cable it could meet
             d = w.data
             pile = PileState(d.qpos.copy(), d.qvel.copy(), d.plastic.copy())
             prep = PreparedScene(
                 seed, scene, pile, rgb, seg, masks, st, plan, target, cfg.errors, draw, calib
             )
-            base: dict[str, Any] = {"step": k, "target": target, "grasp": False}
-            base.update(lifted=False, straightened=False, placed=False, task=False)
+            base: dict[str, Any] = {"step": k, "target": target, "target_is_cable": is_cable}
+            base.update(grasp=False, lifted=False, straightened=False, placed=False, task=False)
+            before = [w.cable_vertices(i) for i in range(scene.n_cables)]
+            t_step = w.time
             if target < 0:
-                row = {**base, "reason": "target_not_a_cable", "failure": "target_not_a_cable"}
+                row = {**base, "reason": "target_not_a_cable", "failure": "no cable in view"}
             else:
                 g = grasp_target(prep, scfg.pad, scfg.descend_depth, base, world=w, arms=arms)
                 shot(f"{k}:grasp", w)
@@ -223,7 +236,16 @@ def run_episode(
                     arms.open()
             arms.home()
             traces.append(row.pop("trace", None))
+            moved = {
+                i: float(np.linalg.norm(w.cable_vertices(i) - v0, axis=1).max())
+                for i, v0 in enumerate(before)
+            }
+            row["moved_mm"] = {str(i): round(1000 * m, 1) for i, m in moved.items()}
+            row["dragged"] = [i for i, m in moved.items() if i != target and m > cfg.disturb_max]
             row["sorted_after"] = sorted_cables(w, region, cfg.region_fraction)
+            # lifted, then let go or released outside the region: back on the table unsorted
+            row["fell_back"] = bool(row.get("lifted") and target not in row["sorted_after"])
+            row["sim_time_step"] = round(w.time - t_step, 2)
             row["sim_time_total"] = round(w.time, 2)
             steps.append(row)
             failed_in_row = 0 if row.get("lifted") else failed_in_row + 1

@@ -35,6 +35,8 @@ __all__ = [
     "settle_and_capture",
     "true_cable",
     "prepare_scene",
+    "capture_scene",
+    "nearest_cable",
     "robot_world",
     "world_with_pile",
     "run_trial",
@@ -178,7 +180,11 @@ def true_cable(mask: np.ndarray, seg: np.ndarray, n_cables: int) -> int:
 
 
 def prepare_scene(
-    seed: int, segmenter: Any = None, grasp: GraspCfg | None = None, errors: str = "realistic"
+    seed: int,
+    segmenter: Any = None,
+    grasp: GraspCfg | None = None,
+    errors: str = "realistic",
+    captured: tuple[Any, np.ndarray, np.ndarray, PileState] | None = None,
 ) -> PreparedScene:
     """Settle, render, segment and plan one scene without the robot.
 
@@ -189,15 +195,14 @@ def prepare_scene(
         grasp: Planner settings.
         errors: Error preset (:data:`~cablesort.error_model.ERROR_PRESETS`): the plan is lifted
             through the believed calibration, drawn from the seed.
+        captured: ``(scene, rgb, seg, state)`` of this seed, already settled and rendered
+            (:func:`capture_scene`): several segmenters planned on one settle.
 
     Raises:
         SpecError: an unknown error preset.
     """
     model = error_preset(errors)
-    from cablesort.sim.scene import sample_scene
-
-    scene = sample_scene(seed)
-    rgb, seg, state = settle_and_capture(scene)
+    scene, rgb, seg, state = captured if captured is not None else capture_scene(seed)
     if segmenter is None:
         labels = [i for i in range(scene.n_cables) if (seg == i).any()]
         masks = [seg == i for i in labels]
@@ -214,6 +219,38 @@ def prepare_scene(
             else true_cable(masks[plan.target], seg, scene.n_cables)
         )
     return PreparedScene(seed, scene, state, rgb, seg, masks, st, plan, target, errors, draw, calib)
+
+
+def capture_scene(seed: int) -> tuple[Any, np.ndarray, np.ndarray, PileState]:
+    """``(scene, rgb, seg, state)``: scene ``seed`` drawn, settled and rendered
+    (:func:`settle_and_capture`)."""
+    from cablesort.sim.scene import sample_scene
+
+    scene = sample_scene(seed)
+    return (scene, *settle_and_capture(scene))
+
+
+def nearest_cable(mask: np.ndarray, seg: np.ndarray) -> int:
+    """The true cable whose pixels lie nearest a mask (-1: an empty mask or no cable in view).
+
+    Scoring only: a pick planned on an instance that shows no cable (table texture, a shadow)
+    is still carried out, and its flags are read on the cable it could meet.
+    """
+    import cv2
+
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return -1
+    fg = seg >= 0
+    if not fg.any():
+        return -1
+    dist, idx = cv2.distanceTransformWithLabels(
+        (~fg).astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    k = int(np.argmin(dist[ys, xs]))
+    lab = idx[ys[k], xs[k]]
+    py, px = np.nonzero((idx == lab) & fg)
+    return int(seg[py[0], px[0]]) if len(px) else -1
 
 
 def robot_world(prep: PreparedScene, robot: Any) -> Any:

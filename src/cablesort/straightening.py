@@ -357,6 +357,7 @@ def run_straighten(
         arms.lift(cfg.lift)
         shot("lift", w)
         now = held_points(w, t, g.arcs)
+        base["sim_time_lift"] = round(w.time, 3)  # grasp and lift, s simulated
         base["lifted"] = bool(
             base["grasp"]
             and holding(w, t)

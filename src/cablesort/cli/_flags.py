@@ -37,3 +37,16 @@ def add_out(p: argparse.ArgumentParser, default: str | None) -> None:
         p.add_argument("--out", required=True, help="output folder")
     else:
         p.add_argument("--out", default=default, help=f"output folder (default: {default})")
+
+
+def add_errors(p: argparse.ArgumentParser) -> None:
+    """``--errors realistic|none``: the perception-to-action error preset."""
+    from cablesort.error_model import ERROR_PRESETS
+
+    p.add_argument(
+        "--errors",
+        default="realistic",
+        choices=sorted(ERROR_PRESETS),
+        help="perception-to-action errors: realistic (calibration, table height, TCP offset, "
+        "F/T noise; default) or none (the controller knows the truth: an ablation)",
+    )

@@ -5,15 +5,16 @@ from __future__ import annotations
 
 import argparse
 
-from cablesort.cli._flags import add_masks, add_model, add_out
+from cablesort.cli._flags import add_errors, add_masks, add_model, add_out
 from cablesort.control.straighten import STOP_RULES
-from cablesort.error_model import ERROR_PRESETS
+from cablesort.presets import PRESETS
 from cablesort.seeds import BENCH_SEED_START
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "bench", help="benchmarks: table1, table2, table3, structure, robustness, real, speed"
+        "bench",
+        help="benchmarks: table1, table2, table3, table4, structure, robustness, real, speed",
     )
     bs = p.add_subparsers(dest="bench", required=True, metavar="BENCH")
 
@@ -39,6 +40,29 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="fingertip pad (default eagle_claw, the paper's)",
     )
     t3.set_defaults(func=_table3)
+
+    t4 = bs.add_parser(
+        "table4",
+        help="Table IV: the whole system per preset (pick, straighten, release); --episodes: "
+        "whole sorting episodes",
+    )
+    t4.add_argument("--trials", type=int, default=None, help="scenes (default 50; 10 episodes)")
+    _seed_flags(t4)
+    t4.add_argument(
+        "--configs",
+        nargs="+",
+        default=None,
+        help=f"presets (default: all but yolo, which needs cablesort[yolo]; --episodes: full); "
+        f"one of {', '.join(PRESETS)}",
+    )
+    t4.add_argument(
+        "--episodes", action="store_true", help="whole episodes: scene-clear rate, cables sorted"
+    )
+    t4.add_argument(
+        "--max-steps", type=int, default=8, help="picks per episode at most (default 8)"
+    )
+    add_out(t4, "out/bench")
+    t4.set_defaults(func=_table4)
 
     t2 = bs.add_parser("table2", help="Table II: SemIoU, InstmIoU, F1, AP, FPS per model")
     t2.add_argument("--data", required=True, help="dataset folder (the val split)")
@@ -98,9 +122,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     dsp.set_defaults(func=_dataset_speed)
 
 
-def _robot_flags(p: argparse.ArgumentParser, trials_help: str) -> None:
-    """The flags every robot bench shares."""
-    p.add_argument("--trials", type=int, default=50, help=trials_help)
+def _seed_flags(p: argparse.ArgumentParser) -> None:
+    """``--seed-start`` and ``--workers``."""
     p.add_argument(
         "--seed-start",
         type=int,
@@ -108,14 +131,14 @@ def _robot_flags(p: argparse.ArgumentParser, trials_help: str) -> None:
         help=f"first scene seed (default {BENCH_SEED_START}; a fresh block: 20000)",
     )
     p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+
+
+def _robot_flags(p: argparse.ArgumentParser, trials_help: str) -> None:
+    """The flags the Table I and III benches share."""
+    p.add_argument("--trials", type=int, default=50, help=trials_help)
+    _seed_flags(p)
     add_masks(p)
-    p.add_argument(
-        "--errors",
-        default="realistic",
-        choices=sorted(ERROR_PRESETS),
-        help="perception-to-action errors: realistic (calibration, table height, TCP offset, "
-        "F/T noise; default) or none (the controller knows the truth: an ablation)",
-    )
+    add_errors(p)
     add_out(p, "out/bench")
 
 
@@ -136,6 +159,39 @@ def _table3(a: argparse.Namespace) -> None:
     print(format_table3(summary))
     stem = table3_stem(a.masks, a.errors, a.pad)
     print(f"-> {a.out}/{stem}.jsonl, {a.out}/{stem}.summary.json")
+
+
+def _table4(a: argparse.Namespace) -> None:
+    from cablesort.bench.table4 import (
+        bench_episodes,
+        bench_table4,
+        format_episodes,
+        format_table4,
+    )
+    from cablesort.presets import get_preset
+
+    default = ["full"] if a.episodes else [c for c in PRESETS if c != "yolo"]
+    configs = tuple(a.configs or default)
+    for c in configs:
+        p = get_preset(c)
+        print(f"preset {p.name}: masks {p.masks}, pad {p.pad}, rule {p.rule}, errors {p.errors}")
+    if a.episodes:
+        s = bench_episodes(
+            a.out,
+            trials=a.trials or 10,
+            seed_start=a.seed_start,
+            workers=a.workers,
+            configs=configs,
+            max_steps=a.max_steps,
+        )
+        print(format_episodes(s))
+        print(f"-> {a.out}/table4.episodes.jsonl, {a.out}/table4.episodes.summary.json")
+        return
+    s = bench_table4(
+        a.out, trials=a.trials or 50, seed_start=a.seed_start, workers=a.workers, configs=configs
+    )
+    print(format_table4(s))
+    print(f"-> {a.out}/table4.jsonl, {a.out}/table4.summary.json")
 
 
 def _table1(a: argparse.Namespace) -> None:

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from cablesort.cli._flags import add_model, add_out
+from cablesort.cli._flags import add_errors, add_model, add_out
 from cablesort.cli.robot import PADS
-from cablesort.error_model import ERROR_PRESETS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -19,12 +18,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_out(p, "out/demo")
     p.add_argument("--pad", default="eagle_claw", choices=PADS, help="fingertip pad")
     add_model(p, "fastseg")
-    p.add_argument(
-        "--errors",
-        default="realistic",
-        choices=sorted(ERROR_PRESETS),
-        help="perception-to-action errors (default realistic; none: the controller is exact)",
-    )
+    add_errors(p)
     p.add_argument("--max-steps", type=int, default=8, help="picks at most (default 8)")
     p.add_argument("--no-video", action="store_true", help="skip episode.mp4 (faster)")
     p.set_defaults(func=run)
