@@ -15,18 +15,16 @@ from cablesort.straightening import StraightenCfg
 SEED = 2  # a test seed whose planned pair leaves ~27 mm of slack on a thin, soft cable
 
 
+def _bench(out, cfg):
+    rules = ("force_jump", "fixed_distance")
+    return bench_table3(out, trials=1, seed_start=SEED, rules=rules, cfg=cfg, progress=False)
+
+
 @pytest.fixture(scope="module")
 def table3(tmp_path_factory):
     out = tmp_path_factory.mktemp("t3")
     cfg = StraightenCfg(rules=RuleCfgs(fixed_distance=FixedDistanceCfg(distance=0.10)))
-    summary = bench_table3(
-        out,
-        trials=1,
-        seed_start=SEED,
-        rules=("force_jump", "fixed_distance"),
-        cfg=cfg,
-        progress=False,
-    )
+    summary = _bench(out, cfg)
     rows = {
         json.loads(x)["rule"]: json.loads(x)
         for x in (out / "table3.jsonl").read_text().splitlines()
@@ -79,14 +77,7 @@ def test_the_bench_summary_resume_and_fig4(table3, tmp_path):
     assert summary["force_jump"]["straighten"] == 1.0
     assert summary["fixed_distance"]["straighten"] == 0.0
     assert "Table III" in format_table3(summary)
-    again = bench_table3(
-        out,
-        trials=1,
-        seed_start=SEED,
-        rules=("force_jump", "fixed_distance"),
-        cfg=cfg,
-        progress=False,
-    )  # resumes: nothing left to run
+    again = _bench(out, cfg)  # resumes: nothing left to run
     assert len((out / "table3.jsonl").read_text().splitlines()) == 2
     assert again["force_jump"] == summary["force_jump"]
     from cablesort.plots import load_trial, plot_force_trace

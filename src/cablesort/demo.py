@@ -35,7 +35,8 @@ def run_demo(
     errors: str = "realistic",
     max_steps: int = 8,
     video: bool = True,
-    fps: float = 4.0,
+    fps: float = 2.0,
+    speed: float = 4.0,
     progress: Any = None,
 ) -> dict[str, Any]:
     """Run the demo; writes pictures, the video and ``episode.json`` to ``out``.
@@ -44,7 +45,8 @@ def run_demo(
     (Fig. 3 style: masks, centerlines, crossings, grasp points), ``step{k}_done.png`` (an
     overview of pile, arms and target region after the step), ``step{k}_force.png`` (Fig. 4
     style, when the cable was lifted and stretched); ``episode.mp4`` (scene camera | overview,
-    the step written on each frame, real time at ``fps``); ``episode.json``
+    the step written on each frame, ``fps`` frames per simulated second played ``speed`` times
+    faster than real time); ``episode.json``
     (:func:`~cablesort.episode.run_episode`'s record).
 
     Args:
@@ -57,6 +59,7 @@ def run_demo(
         max_steps: Picks at most.
         video: Write ``episode.mp4``.
         fps: Video frames per simulated second.
+        speed: Playback speed-up of the video.
         progress: Called with a line after each step (e.g. ``print``).
 
     Raises:
@@ -79,7 +82,7 @@ def run_demo(
     error_preset(errors)
     GripperCfg(pad=pad).validate()
     cfg = EpisodeCfg(errors=errors, max_steps=max_steps, straighten=StraightenCfg(pad=pad))
-    rec_video = VideoRecorder(fps) if video else None
+    rec_video = VideoRecorder(root / "episode.mp4", fps, speed) if video else None
 
     def on_plan(k: int, rgb: Any, structure: Any, plan: Any) -> None:
         if k == 0:
@@ -95,15 +98,18 @@ def run_demo(
         if name == "placed":
             write_png(root / f"step{k}_done.png", world.render_view())
 
-    rec = run_episode(
-        seed,
-        seg,
-        cfg,
-        snapshot=shot,
-        progress=progress,
-        on_plan=on_plan,
-        on_tick=rec_video,
-    )
+    try:
+        rec = run_episode(
+            seed,
+            seg,
+            cfg,
+            snapshot=shot,
+            progress=progress,
+            on_plan=on_plan,
+            on_tick=rec_video,
+        )
+    finally:
+        path = None if rec_video is None else rec_video.close()
     rec["model"] = model
     for row, trace in zip(rec["steps"], rec["traces"], strict=True):
         if trace:
@@ -112,9 +118,9 @@ def run_demo(
                 root / f"step{row['step']}_force.png",
             )
     if rec_video is not None:
-        path = rec_video.write(root / "episode.mp4")
         rec["video"] = None if path is None else path.name
-        rec["video_frames"] = len(rec_video.frames)
+        rec["video_frames"] = rec_video.n_frames
+        rec["video_speed"] = speed
     rec["settings"] = dataclasses.asdict(cfg)
     atomic_write_json(root / "episode.json", rec, indent=1)
     return rec

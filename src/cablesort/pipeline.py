@@ -324,8 +324,28 @@ def grasp_target(
     (:func:`run_trial` says what each is).
 
     Raises:
-        Unreachable, SimulationUnstable: from the physics.
+        Unreachable, SimulationUnstable: from the physics (a world made here is closed first).
     """
+    from cablesort.control.motion import DualArm
+    from cablesort.sim.gripper import GripperCfg
+    from cablesort.sim.robot import RobotCfg
+
+    if world is not None:
+        return _grasp(prep, descend_depth, rec, world, arms)
+    robot = RobotCfg(gripper=GripperCfg(pad=pad))
+    w = robot_world(prep, robot)
+    try:
+        arms = DualArm(w, robot, ft=error_preset(prep.errors).ft, seed=prep.seed)
+        return _grasp(prep, descend_depth, rec, w, arms)
+    except BaseException:
+        w.close()  # our own world: nobody else can close it
+        raise
+
+
+def _grasp(
+    prep: PreparedScene, descend_depth: float, rec: dict[str, Any], w: Any, arms: Any
+) -> Grasped:
+    """:func:`grasp_target` in a given world."""
     from cablesort.control.flags import (
         arc_position,
         finger_contacts,
@@ -333,17 +353,8 @@ def grasp_target(
         holding,
         pinch_height,
     )
-    from cablesort.control.motion import DualArm
-    from cablesort.sim.gripper import GripperCfg
-    from cablesort.sim.robot import RobotCfg
 
     plan, target = prep.plan, prep.target
-    if world is None:
-        robot = RobotCfg(gripper=GripperCfg(pad=pad))
-        w = robot_world(prep, robot)
-        arms = DualArm(w, robot, ft=error_preset(prep.errors).ft, seed=prep.seed)
-    else:
-        w = world
     order = np.argsort(plan.xyz[:, 0])  # the left arm takes the point with smaller x
     # where each gripper really goes when told the planned point: plus its TCP offset
     planned = {"left": plan.xyz[order[0]], "right": plan.xyz[order[1]]}
@@ -419,6 +430,7 @@ def run_trial(
     target = prep.target
     radius = prep.scene.cables[target].radius
     shot = snapshot or (lambda stage, world: None)
+    g = None
     try:
         g = grasp_target(prep, cfg.pad, cfg.descend_depth, rec)
         w, arms, pts, before, s0, held0 = g.world, g.arms, g.points, g.before, g.arcs, g.held
@@ -461,13 +473,15 @@ def run_trial(
             else ("grasp" if not rec["grasp"] else "lift" if not rec["lift"] else "move")
         )
         rec["reason"] = failure_reason(rec, cfg)
-        w.close()
     except Unreachable as e:
         rec["failure"] = f"unreachable: {e}"
         rec["reason"] = "unreachable"
     except SimulationUnstable as e:
         rec["failure"] = f"sim_unstable: {e}"
         rec["reason"] = "sim_unstable"
+    finally:
+        if g is not None:
+            g.world.close()
     return rec
 
 

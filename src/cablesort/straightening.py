@@ -348,6 +348,7 @@ def run_straighten(
     radius = prep.scene.cables[t].radius
     rows: list[dict[str, Any]] = []
     shot = snapshot or (lambda stage, world: None)
+    w = None
     try:
         g = grasp_target(prep, cfg.pad, cfg.descend_depth, base)
         w, arms = g.world, g.arms
@@ -367,7 +368,6 @@ def run_straighten(
         if not base["lifted"]:
             reason = "not_lifted"
             fail = "grasp" if not base["grasp"] else "lift"
-            w.close()
             return [{**base, "rule": r, "reason": reason, "failure": fail} for r in rules]
         base["sag_lift_mm"] = _mm(cable_sag(w, t)[0])
         spec = mujoco.mjtState.mjSTATE_INTEGRATION | mujoco.mjtState.mjSTATE_WARMSTART
@@ -382,7 +382,6 @@ def run_straighten(
             arms = DualArm(w, robot, ft=ft, seed=prep.seed)
             row = straighten_and_place(w, arms, prep, name, cfg, lane, base, shot)
             rows.append(row)
-        w.close()
     except Unreachable as e:
         rows += [
             {**base, "rule": r, "failure": f"unreachable: {e}", "reason": "unreachable"}
@@ -393,4 +392,7 @@ def run_straighten(
             {**base, "rule": r, "failure": f"sim_unstable: {e}", "reason": "sim_unstable"}
             for r in rules[len(rows) :]
         ]
+    finally:
+        if w is not None:  # grasp_target made it; close it on every way out
+            w.close()
     return rows

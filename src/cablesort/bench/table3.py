@@ -47,7 +47,6 @@ def table3_stem(masks: str = "gt", errors: str = "realistic", pad: str = "eagle_
 def _seed_job(
     seed: int,
     rules: tuple[str, ...],
-    pad: str,
     masks: str,
     checkpoint: str | None,
     errors: str,
@@ -123,7 +122,7 @@ def bench_table3(
         rules,
         lambda r: (r["seed"], r["rule"]),
         _seed_job,
-        (rules, pad, masks, checkpoint, errors, cfg),
+        (rules, masks, checkpoint, errors, cfg),
         failed,
         workers,
         progress,

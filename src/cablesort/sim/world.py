@@ -94,6 +94,7 @@ class World:
             set_home(self.model, self.data, robot)
         mujoco.mj_forward(self.model, self.data)
         self._renderer: mujoco.Renderer | None = None
+        self._small: dict[tuple[int, int], mujoco.Renderer] = {}  # other sizes (videos)
         self._frame = 0
         self._vert_slices = [
             slice(int(a), int(a + n))
@@ -205,13 +206,26 @@ class World:
         return self.camera.project(points)
 
     # --- rendering -------------------------------------------------------------------------
-    def _render(self, camera: str | mujoco.MjvCamera, mode: str) -> np.ndarray:
+    def _render(
+        self, camera: str | mujoco.MjvCamera, mode: str, size: tuple[int, int] | None = None
+    ) -> np.ndarray:
         self.check()
         cam = self.camera
-        if self._renderer is None:
-            _ensure_headless_gl()
-            self._renderer = mujoco.Renderer(self.model, int(cam.height), int(cam.width))
-        r = self._renderer
+        if size is not None and tuple(size) != (int(cam.height), int(cam.width)):
+            if tuple(size) not in self._small:
+                _ensure_headless_gl()
+                small = mujoco.Renderer(self.model, *size)
+                # video frames: no table reflection or shadows (5x cheaper on a CPU renderer);
+                # observations (the camera's own size) keep both
+                small.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+                small.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+                self._small[tuple(size)] = small
+            r = self._small[tuple(size)]
+        else:
+            if self._renderer is None:
+                _ensure_headless_gl()
+                self._renderer = mujoco.Renderer(self.model, int(cam.height), int(cam.width))
+            r = self._renderer
         if mode == "seg":
             r.enable_segmentation_rendering()
         elif mode == "depth":
@@ -223,17 +237,22 @@ class World:
             r.disable_segmentation_rendering()
             r.disable_depth_rendering()
 
-    def render_rgb(self, camera: str = "rgb", sensor: bool = True) -> np.ndarray:
+    def render_rgb(
+        self, camera: str = "rgb", sensor: bool = True, size: tuple[int, int] | None = None
+    ) -> np.ndarray:
         """(H, W, 3) uint8 image from the scene camera.
 
         Args:
             camera: Camera name in the model.
             sensor: Apply the camera's exposure, gamma and noise (seeded by scene seed and
-                frame count, so reruns are identical).
+                the count of sensor frames, so reruns are identical; a render without the
+                sensor model, e.g. a video frame, does not count).
+            size: (H, W) of the image (default: the camera's); for videos: another size is
+                drawn without reflections and shadows.
         """
-        rgb = self._render(camera, "rgb")
-        self._frame += 1
+        rgb = self._render(camera, "rgb", size)
         if sensor:
+            self._frame += 1
             rng = np.random.default_rng([max(self.scene.seed, 0), self._frame])
             rgb = apply_sensor_model(rgb, self.camera, rng)
         return rgb
@@ -244,6 +263,7 @@ class World:
         distance: float = 1.1,
         azimuth: float = 90.0,
         elevation: float = -60.0,
+        size: tuple[int, int] | None = None,
     ) -> np.ndarray:
         """(H, W, 3) uint8 image from a free viewing camera (no sensor model), for figures and
         videos: the pile, the target region and the arms at once by default.
@@ -253,12 +273,14 @@ class World:
             distance: Camera distance from it, m.
             azimuth: Degrees about the vertical (90: looking along +y).
             elevation: Degrees (negative: from above).
+            size: (H, W) of the image (default: the scene camera's; another size is drawn
+                without reflections and shadows).
         """
         cam = mujoco.MjvCamera()
         cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         cam.lookat[:] = lookat
         cam.distance, cam.azimuth, cam.elevation = distance, azimuth, elevation
-        return self._render(cam, "rgb")
+        return self._render(cam, "rgb", size)
 
     def render_depth(self, camera: str = "rgb") -> np.ndarray:
         """(H, W) float32 depth along the optical axis, m."""
@@ -278,6 +300,9 @@ class World:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        for r in self._small.values():
+            r.close()
+        self._small.clear()
 
     def __enter__(self) -> World:
         return self
