@@ -14,8 +14,9 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from cablesort.bench.runner import RunCfg, run_seed_jobs
 from cablesort.bench.stats import wilson
-from cablesort.bench.trials import cached_segmenter, run_seed_jobs
+from cablesort.bench.trials import cached_segmenter
 from cablesort.error_model import error_preset
 from cablesort.errors import SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir
@@ -75,6 +76,7 @@ def bench_table1(
     workers: int = 1,
     pads: tuple[str, ...] = ("flat", "eagle_claw"),
     progress: bool = True,
+    run: RunCfg | None = None,
     masks: str = "gt",
     checkpoint: str | None = None,
     errors: str = "realistic",
@@ -88,8 +90,7 @@ def bench_table1(
     """
     if trials < 1:
         raise SpecError("--trials", f"must be >= 1, got {trials}")
-    if workers < 1:
-        raise SpecError("--workers", f"must be >= 1, got {workers}")
+    run = (run or RunCfg(workers=workers, progress=progress)).validate()
     error_preset(errors)  # an unknown preset, a missing model or checkpoint fail before physics
     cached_segmenter(masks, checkpoint)
     root = ensure_writable_dir(out)
@@ -107,8 +108,7 @@ def bench_table1(
         _seed_job,
         (pads, masks, checkpoint, errors),
         failed,
-        workers,
-        progress,
+        run,
         "table1",
     )
     summary = summarize_table1([done[(s, p)] for s in seeds for p in pads if (s, p) in done], pads)

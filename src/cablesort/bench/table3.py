@@ -14,8 +14,9 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from cablesort.bench.runner import RunCfg, run_seed_jobs
 from cablesort.bench.stats import wilson
-from cablesort.bench.trials import cached_segmenter, run_seed_jobs
+from cablesort.bench.trials import cached_segmenter
 from cablesort.error_model import error_preset
 from cablesort.errors import SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir
@@ -71,6 +72,7 @@ def bench_table3(
     rules: tuple[str, ...] = RULES,
     pad: str = "eagle_claw",
     progress: bool = True,
+    run: RunCfg | None = None,
     masks: str = "gt",
     checkpoint: str | None = None,
     errors: str = "realistic",
@@ -85,8 +87,7 @@ def bench_table3(
     """
     if trials < 1:
         raise SpecError("--trials", f"must be >= 1, got {trials}")
-    if workers < 1:
-        raise SpecError("--workers", f"must be >= 1, got {workers}")
+    run = (run or RunCfg(workers=workers, progress=progress)).validate()
     bad = [r for r in rules if r not in RULES]
     if bad:
         raise SpecError("--rules", f"unknown stop rule {bad[0]!r}; one of {', '.join(RULES)}")
@@ -124,8 +125,7 @@ def bench_table3(
         _seed_job,
         (rules, masks, checkpoint, errors, cfg),
         failed,
-        workers,
-        progress,
+        run,
         "table3",
     )
     rows = [done[(s, r)] for s in seeds for r in rules if (s, r) in done]

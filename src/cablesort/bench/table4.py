@@ -31,8 +31,8 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from cablesort.bench.runner import RunCfg, run_seed_jobs
 from cablesort.bench.stats import wilson
-from cablesort.bench.trials import run_seed_jobs
 from cablesort.errors import SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir
 from cablesort.presets import PRESETS, Preset, get_preset
@@ -164,11 +164,10 @@ def _episode_job(seed: int, presets: tuple[Preset, ...], max_steps: int) -> list
     return rows
 
 
-def _check(trials: int, workers: int) -> None:
+def _check(trials: int, workers: int, progress: bool, run: RunCfg | None) -> RunCfg:
     if trials < 1:
         raise SpecError("--trials", f"must be >= 1, got {trials}")
-    if workers < 1:
-        raise SpecError("--workers", f"must be >= 1, got {workers}")
+    return (run or RunCfg(workers=workers, progress=progress)).validate()
 
 
 def bench_table4(
@@ -178,6 +177,7 @@ def bench_table4(
     workers: int = 1,
     configs: tuple[str, ...] = tuple(PRESETS),
     progress: bool = True,
+    run: RunCfg | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) Table IV; returns the summary also written to ``table4.summary.json``
     (``{"<config>": {"grasp", "straighten", "task", "n", ...}}``).
@@ -186,7 +186,7 @@ def bench_table4(
         SpecError: an unknown preset, a bad count, a missing model or checkpoint (before any
             physics).
     """
-    _check(trials, workers)
+    run = _check(trials, workers, progress, run)
     presets = _presets(configs)
     root = ensure_writable_dir(out)
     seeds = list(range(seed_start, seed_start + trials))
@@ -209,8 +209,7 @@ def bench_table4(
         _trial_job,
         (presets,),
         failed,
-        workers,
-        progress,
+        run,
         "table4",
     )
     rows = [done[(s, p.name)] for s in seeds for p in presets if (s, p.name) in done]
@@ -291,6 +290,7 @@ def bench_episodes(
     configs: tuple[str, ...] = ("full",),
     max_steps: int = 8,
     progress: bool = True,
+    run: RunCfg | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) whole sorting episodes; the summary goes to
     ``table4.episodes.summary.json``.
@@ -298,7 +298,7 @@ def bench_episodes(
     Raises:
         SpecError: as :func:`bench_table4`, or ``max_steps`` < 1.
     """
-    _check(trials, workers)
+    run = _check(trials, workers, progress, run)
     if max_steps < 1:
         raise SpecError("--max-steps", f"must be >= 1, got {max_steps}")
     presets = _presets(configs)
@@ -324,8 +324,7 @@ def bench_episodes(
         _episode_job,
         (presets, max_steps),
         failed,
-        workers,
-        progress,
+        run,
         "episodes",
     )
     rows = [done[(s, p.name)] for s in seeds for p in presets if (s, p.name) in done]

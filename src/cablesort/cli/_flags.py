@@ -50,3 +50,33 @@ def add_errors(p: argparse.ArgumentParser) -> None:
         help="perception-to-action errors: realistic (calibration, table height, TCP offset, "
         "F/T noise; default) or none (the controller knows the truth: an ablation)",
     )
+
+
+def add_run(p: argparse.ArgumentParser) -> None:
+    """How a robot bench's jobs run: ``--workers``, ``--backend``, ``--address``,
+    ``--time-limit`` (:class:`cablesort.bench.runner.RunCfg`)."""
+    p.add_argument("--workers", type=int, default=2, help="processes or Ray CPUs (default 2)")
+    p.add_argument(
+        "--backend",
+        default="pool",
+        choices=["pool", "ray"],
+        help="pool: local worker processes (default); ray: a Ray cluster (cablesort[ray])",
+    )
+    p.add_argument(
+        "--address", default=None, help="Ray cluster address (default: a local Ray instance)"
+    )
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        help="wall seconds per scene before it is stopped and recorded failed (default: none)",
+    )
+
+
+def run_cfg(a: argparse.Namespace) -> object:
+    """The :class:`~cablesort.bench.runner.RunCfg` of :func:`add_run`'s flags."""
+    from cablesort.bench.runner import RunCfg
+
+    return RunCfg(
+        workers=a.workers, backend=a.backend, address=a.address, time_limit=a.time_limit
+    ).validate()

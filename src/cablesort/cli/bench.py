@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from cablesort.cli._flags import add_errors, add_masks, add_model, add_out
+from cablesort.cli._flags import add_errors, add_masks, add_model, add_out, add_run, run_cfg
 from cablesort.control.straighten import STOP_RULES
 from cablesort.presets import PRESETS
 from cablesort.seeds import BENCH_SEED_START
@@ -123,14 +123,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _seed_flags(p: argparse.ArgumentParser) -> None:
-    """``--seed-start`` and ``--workers``."""
+    """``--seed-start`` and the runner's flags."""
     p.add_argument(
         "--seed-start",
         type=int,
         default=BENCH_SEED_START,
         help=f"first scene seed (default {BENCH_SEED_START}; a fresh block: 20000)",
     )
-    p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    add_run(p)
 
 
 def _robot_flags(p: argparse.ArgumentParser, trials_help: str) -> None:
@@ -149,7 +149,7 @@ def _table3(a: argparse.Namespace) -> None:
         a.out,
         trials=a.trials,
         seed_start=a.seed_start,
-        workers=a.workers,
+        run=run_cfg(a),
         rules=tuple(a.rules),
         pad=a.pad,
         masks=a.masks,
@@ -180,15 +180,15 @@ def _table4(a: argparse.Namespace) -> None:
             a.out,
             trials=a.trials or 10,
             seed_start=a.seed_start,
-            workers=a.workers,
             configs=configs,
             max_steps=a.max_steps,
+            run=run_cfg(a),
         )
         print(format_episodes(s))
         print(f"-> {a.out}/table4.episodes.jsonl, {a.out}/table4.episodes.summary.json")
         return
     s = bench_table4(
-        a.out, trials=a.trials or 50, seed_start=a.seed_start, workers=a.workers, configs=configs
+        a.out, trials=a.trials or 50, seed_start=a.seed_start, configs=configs, run=run_cfg(a)
     )
     print(format_table4(s))
     print(f"-> {a.out}/table4.jsonl, {a.out}/table4.summary.json")
@@ -201,7 +201,7 @@ def _table1(a: argparse.Namespace) -> None:
         a.out,
         trials=a.trials,
         seed_start=a.seed_start,
-        workers=a.workers,
+        run=run_cfg(a),
         masks=a.masks,
         checkpoint=a.checkpoint,
         errors=a.errors,
