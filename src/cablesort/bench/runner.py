@@ -13,6 +13,7 @@ stop rule, configuration). The runner guarantees:
   worker is usually not the job's fault.
 - **Ctrl-C** stops every worker (no orphans), keeps what was written, and re-raises.
 - **Progress** shows jobs done, failures so far and the estimated time left.
+- Every row gets ``job_wall_s``: the wall time of the job that made it (all its variants).
 
 Backends: ``pool`` (default; ``workers`` spawned processes, each running one job at a time;
 ``workers=1`` without a time limit runs in this process), ``ray`` (``ray.init(address)``, or a
@@ -105,9 +106,11 @@ class _Sink:
             self.f.write("\n")
         self.bar = tqdm(total=total, desc=desc, unit="job", disable=not cfg.progress)
 
-    def write(self, rows: list[Row], failed: bool = False) -> None:
+    def write(self, rows: list[Row], failed: bool = False, wall: float | None = None) -> None:
         for r in rows:
             k = self.key(r)
+            if wall is not None:
+                r["job_wall_s"] = round(wall, 2)  # the whole job's, shared by its rows
             if k not in self.done:
                 self.done[k] = r
                 self.f.write(json.dumps(r) + "\n")
@@ -162,8 +165,9 @@ def run_seed_jobs(
             _run_ray(todo, job, args, cfg, sink, fail)
         elif cfg.workers == 1 and cfg.time_limit is None:
             for s in todo:
+                t0 = time.monotonic()
                 try:
-                    sink.write(job(s, *args))
+                    sink.write(job(s, *args), wall=time.monotonic() - t0)
                 except Exception as e:  # noqa: BLE001 - a job's bug must not stop the run
                     fail(s, f"error: {type(e).__name__}: {e}")
         else:
@@ -247,7 +251,7 @@ def _run_pool(todo, job, args, cfg: RunCfg, sink: _Sink, fail) -> None:
                     else:
                         s.seed = None
                         if status == "ok":
-                            sink.write(payload)
+                            sink.write(payload, wall=time.monotonic() - s.t0)
                         else:
                             fail(seed, payload)
                         continue
@@ -301,9 +305,9 @@ def _run_ray(todo, job, args, cfg: RunCfg, sink: _Sink, fail) -> None:
                 running[remote.remote(job, s, args)] = (s, time.monotonic())
             ready, _ = ray.wait(list(running), num_returns=1, timeout=1.0)
             for ref in ready:
-                seed, _ = running.pop(ref)
+                seed, t0 = running.pop(ref)
                 try:
-                    sink.write(ray.get(ref))
+                    sink.write(ray.get(ref), wall=time.monotonic() - t0)
                 except ray.exceptions.RayTaskError as e:
                     cause = e.cause if getattr(e, "cause", None) is not None else e
                     fail(seed, f"error: {type(cause).__name__}: {cause}")

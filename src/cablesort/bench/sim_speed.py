@@ -5,6 +5,7 @@ from __future__ import annotations
 import platform
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from cablesort.bench import BENCH_SEED_START
 from cablesort.sim.scene import SceneCfg, sample_scene
 from cablesort.sim.world import World
 
-__all__ = ["SimSpeed", "sim_speed"]
+__all__ = ["SimSpeed", "sim_speed", "format_sim_speed", "write_sim_speed"]
 
 
 @dataclass(frozen=True)
@@ -80,3 +81,23 @@ def format_sim_speed(rows: list[SimSpeed], robot: bool = False) -> str:
     for r in rows:
         lines.append(f"{r.n_cables:>6} {r.n_vertices:>8.0f} {r.ms_per_step:>8.3f} {r.rtf:>11.2f}")
     return "\n".join(lines)
+
+
+def write_sim_speed(rows: list[SimSpeed], out: str, robot: bool = False) -> Path:
+    """``OUT/sim_speed.json`` (``sim_speed.robot.json`` with the arms): the rows, the hardware
+    and whether the arms were in; what ``cablesort report`` shows."""
+    import dataclasses
+
+    from cablesort.io import atomic_write_json, ensure_writable_dir
+
+    path = ensure_writable_dir(out) / ("sim_speed.robot.json" if robot else "sim_speed.json")
+    atomic_write_json(
+        path,
+        {
+            "hardware": f"{platform.machine()} CPU",
+            "robot": robot,
+            "rows": [dataclasses.asdict(r) for r in rows],
+        },
+        indent=1,
+    )
+    return path

@@ -10,12 +10,24 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cablesort.cli import bench, dataset, demo, plan, plot, robot, scene, segment, train, tune
+from cablesort.cli import (
+    bench,
+    dataset,
+    demo,
+    plan,
+    plot,
+    report,
+    robot,
+    scene,
+    segment,
+    train,
+    tune,
+)
 from cablesort.errors import CableSortError
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
-COMMANDS = (demo, scene, dataset, segment, plan, train, tune, robot, bench, plot)
+COMMANDS = (demo, scene, dataset, segment, plan, train, tune, robot, bench, plot, report)
 """The command modules, in the order ``--help`` lists them."""
 
 

@@ -114,6 +114,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     ss.add_argument("--scenes", type=int, default=3, help="scenes per cable count (default 3)")
     ss.add_argument("--steps", type=int, default=500, help="steps per scene (default 500)")
     ss.add_argument("--robot", action="store_true", help="with both arms")
+    ss.add_argument(
+        "--out", default=None, help="also write sim_speed[.robot].json there (for the report)"
+    )
     ss.set_defaults(func=_sim_speed)
 
     dsp = bs.add_parser("dataset-speed", help="images per second of the dataset writer")
@@ -257,10 +260,13 @@ def _robustness(a: argparse.Namespace) -> None:
 
 
 def _sim_speed(a: argparse.Namespace) -> None:
-    from cablesort.bench.sim_speed import format_sim_speed, sim_speed
+    from cablesort.bench.sim_speed import format_sim_speed, sim_speed, write_sim_speed
 
     rows = sim_speed(scenes=a.scenes, steps=a.steps, robot=a.robot)
     print(format_sim_speed(rows, robot=a.robot))
+    if a.out is not None:
+        path = write_sim_speed(rows, a.out, robot=a.robot)
+        print(f"-> {path}")
 
 
 def _dataset_speed(a: argparse.Namespace) -> None:

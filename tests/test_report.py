@@ -1,0 +1,34 @@
+"""``cablesort report`` turns the committed results into one Markdown and one self-contained
+HTML, and refuses a folder with nothing to report."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from cablesort.errors import SpecError
+from cablesort.report import build_report
+
+RESULTS = Path(__file__).parents[1] / "results"
+
+
+def test_the_report_of_the_committed_results(tmp_path):
+    md, html = build_report(RESULTS, tmp_path / "r.md", n_traces=1)
+    text = md.read_text()
+    for section in ("Table I", "Table II", "Table III", "Where trials fail", "Hardware"):
+        assert f"## {section}" in text
+    assert "0.82" in text  # the paper's eagle-claw grasp rate sits beside ours
+    for link in re.findall(r"\]\((r_assets/[^)]+)\)", text):
+        assert (tmp_path / link).stat().st_size > 1000  # every picture it links exists
+    page = html.read_text()
+    assert page.count("data:image/") == text.count("![")  # the HTML carries them inline
+    assert "<table>" in page and "r_assets/" not in page
+
+
+def test_a_folder_without_results_is_a_clear_error(tmp_path):
+    with pytest.raises(SpecError, match="no table1/2/3/4 summary"):
+        build_report(tmp_path)
+    with pytest.raises(SpecError, match="no such folder"):
+        build_report(tmp_path / "missing")
