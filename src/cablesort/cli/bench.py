@@ -52,7 +52,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--configs",
         nargs="+",
         default=None,
-        help=f"presets (default: all but yolo, which needs cablesort[yolo]; --episodes: full); "
+        help=f"presets (default: all; yolo only where cablesort[yolo] is installed; --episodes: "
+        "full); "
         f"one of {', '.join(PRESETS)}",
     )
     t4.add_argument(
@@ -165,6 +166,8 @@ def _table3(a: argparse.Namespace) -> None:
 
 
 def _table4(a: argparse.Namespace) -> None:
+    import importlib.util
+
     from cablesort.bench.table4 import (
         bench_episodes,
         bench_table4,
@@ -173,8 +176,15 @@ def _table4(a: argparse.Namespace) -> None:
     )
     from cablesort.presets import get_preset
 
-    default = ["full"] if a.episodes else [c for c in PRESETS if c != "yolo"]
-    configs = tuple(a.configs or default)
+    if a.configs:
+        configs = tuple(a.configs)
+    elif a.episodes:
+        configs = ("full",)
+    else:
+        configs = tuple(PRESETS)
+        if importlib.util.find_spec("ultralytics") is None:
+            configs = tuple(c for c in configs if c != "yolo")
+            print("preset yolo skipped: ultralytics is not installed (cablesort[yolo])")
     for c in configs:
         p = get_preset(c)
         print(f"preset {p.name}: masks {p.masks}, pad {p.pad}, rule {p.rule}, errors {p.errors}")
