@@ -142,3 +142,10 @@ def test_episode_summary_counts_cleared_scenes_and_sorted_cables():
     assert s["cleared"] == 0.5 and s["sorted_per_episode"] == 1.5 and s["sorted_share"] == 0.6
     assert s["picks"] == 3 and s["dragged"] == 3 and s["ends"] == {"sorted": 1, "gave_up": 1}
     assert "cleared 0.50" in format_episodes({"full": s})
+
+
+def test_the_table4_summary_covers_configs_run_in_another_venv():
+    from cablesort.bench.table4 import _in_file
+
+    done = {(10000, "yolo"): {}, (10000, "full"): {}, (10001, "mine"): {}}
+    assert _in_file(done, (get_preset("oracle"),)) == ("full", "yolo", "oracle", "mine")

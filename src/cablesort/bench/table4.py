@@ -164,6 +164,13 @@ def _episode_job(seed: int, presets: tuple[Preset, ...], max_steps: int) -> list
     return rows
 
 
+def _in_file(done: dict, presets: tuple[Preset, ...]) -> tuple[str, ...]:
+    """The configurations run now and those already in the file (another run, another venv:
+    ``yolo`` needs its own), in :data:`PRESETS` order: the summary covers them all."""
+    have = {k[1] for k in done} | {p.name for p in presets}
+    return tuple(c for c in PRESETS if c in have) + tuple(sorted(have - set(PRESETS)))
+
+
 def _check(trials: int, workers: int, progress: bool, run: RunCfg | None) -> RunCfg:
     if trials < 1:
         raise SpecError("--trials", f"must be >= 1, got {trials}")
@@ -180,7 +187,8 @@ def bench_table4(
     run: RunCfg | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) Table IV; returns the summary also written to ``table4.summary.json``
-    (``{"<config>": {"grasp", "straighten", "task", "n", ...}}``).
+    (``{"<config>": {"grasp", "straighten", "task", "n", ...}}``, every configuration with rows
+    for these seeds in the file, not only those run now).
 
     Raises:
         SpecError: an unknown preset, a bad count, a missing model or checkpoint (before any
@@ -212,9 +220,10 @@ def bench_table4(
         run,
         "table4",
     )
-    rows = [done[(s, p.name)] for s in seeds for p in presets if (s, p.name) in done]
-    summary = summarize_table4(rows, tuple(p.name for p in presets))
-    summary["presets"] = {p.name: p.to_dict() for p in presets}
+    names = _in_file(done, presets)
+    rows = [done[(s, c)] for s in seeds for c in names if (s, c) in done]
+    summary = summarize_table4(rows, names)
+    summary["presets"] = {c: PRESETS[c].to_dict() for c in names if c in PRESETS}
     summary["hardware"] = f"{platform.machine()} CPU"
     summary["trial_sim_budget_s"] = TRIAL_SIM_BUDGET
     summary["seeds"] = [seeds[0], seeds[-1]]
@@ -327,9 +336,10 @@ def bench_episodes(
         run,
         "episodes",
     )
-    rows = [done[(s, p.name)] for s in seeds for p in presets if (s, p.name) in done]
-    summary = summarize_episodes(rows, tuple(p.name for p in presets))
-    summary["presets"] = {p.name: p.to_dict() for p in presets}
+    names = _in_file(done, presets)
+    rows = [done[(s, c)] for s in seeds for c in names if (s, c) in done]
+    summary = summarize_episodes(rows, names)
+    summary["presets"] = {c: PRESETS[c].to_dict() for c in names if c in PRESETS}
     summary["hardware"] = f"{platform.machine()} CPU"
     summary["max_steps"] = max_steps
     summary["seeds"] = [seeds[0], seeds[-1]]
