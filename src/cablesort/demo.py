@@ -15,10 +15,15 @@ from typing import Any
 
 from cablesort.io import atomic_write_json, ensure_writable_dir, write_png
 
-__all__ = ["run_demo"]
+__all__ = ["run_demo", "DEMO_SEED"]
+
+DEMO_SEED = 2
+"""The default scene: five cables, four lifted, straightened and laid in the target region in
+one episode, two of them counted as sorted (README: what happens on it and on scenes 3-12)."""
 
 _STAGE_CAPTION = {
-    "observe": "grasping",
+    "observe": "observed, planned: grasping",
+    "end": "episode over",
     "grasp": "lifting",
     "lift": "stretching until the force jump",
     "stretched": "carrying, lowering, releasing",
@@ -27,7 +32,7 @@ _STAGE_CAPTION = {
 
 
 def run_demo(
-    seed: int = 0,
+    seed: int = DEMO_SEED,
     out: str | Path = "out/demo",
     pad: str = "eagle_claw",
     model: str = "fastseg",

@@ -98,8 +98,9 @@ def run_episode(
         seed: Scene seed.
         segmenter: A :class:`~cablesort.perception.Segmenter`; None: the true masks (oracle).
         cfg: Settings.
-        snapshot: Called as ``snapshot(f"{step}:{stage}", world)`` at ``observe`` and at every
-            stage of a pick (``grasp``, ``lift``, ``<rule>:stretched``, ``<rule>:placed``).
+        snapshot: Called as ``snapshot(f"{step}:{stage}", world)`` at ``observe``, at every
+            stage of a pick (``grasp``, ``lift``, ``<rule>:stretched``, ``<rule>:placed``) and
+            once at ``end``, the episode over.
         progress: Called with a one-line summary after each step.
         on_plan: Called as ``on_plan(step, rgb, structure, plan)`` after each plan.
         on_tick: Called with the world after every control tick (a video recorder).
@@ -265,6 +266,7 @@ def run_episode(
     final = sorted_cables(w, region, cfg.region_fraction)
     if len(final) == scene.n_cables:
         end = "sorted"
+    shot(f"{len(steps)}:end", w)
     rec.update(
         steps=steps,
         traces=traces,

@@ -123,8 +123,8 @@ def _trial_job(seed: int, presets: tuple[Preset, ...]) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     for (masks, _, _, errors), ps in _groups(presets).items():
         prep = prepare_scene(seed, ps[0].segmenter(), errors=errors, captured=captured)
-        is_cable = prep.target >= 0
-        if prep.plan.ok and not is_cable:
+        is_cable = prep.target >= 0 if prep.plan.ok else None  # None: nothing was planned
+        if is_cable is False:
             prep = dataclasses.replace(
                 prep, target=nearest_cable(prep.masks[prep.plan.target], prep.seg)
             )
@@ -253,7 +253,9 @@ def summarize_table4(rows: list[dict[str, Any]], configs: tuple[str, ...]) -> di
         sags = [r["sag_mm"] for r in held if r.get("sag_mm") is not None]
         s["sag_mm"] = round(statistics.fmean(sags), 2) if sags else None
         s["sag_median_mm"] = _median(sags)
-        s["false_instance"] = sum(r.get("target_is_cable") is False for r in rs)
+        s["false_instance"] = sum(
+            r.get("target_is_cable") is False and r.get("reason") != "no_plan" for r in rs
+        )
         t = [r["sim_time_trial"] for r in rs if r.get("sim_time_trial") is not None]
         s["sim_time_mean_s"] = round(statistics.fmean(t), 2) if t else None
         s["sim_time_max_s"] = round(max(t), 2) if t else None

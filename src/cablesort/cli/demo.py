@@ -6,6 +6,7 @@ import argparse
 
 from cablesort.cli._flags import add_errors, add_model, add_out
 from cablesort.cli.robot import PADS
+from cablesort.demo import DEMO_SEED
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -14,7 +15,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="sort one scene, pixels to physics: observe, segment, plan, grasp, lift, "
         "straighten by force jump, carry, release, repeat; video and episode.json",
     )
-    p.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
+    p.add_argument("--seed", type=int, default=DEMO_SEED, help=f"scene seed (default {DEMO_SEED})")
     add_out(p, "out/demo")
     p.add_argument("--pad", default="eagle_claw", choices=PADS, help="fingertip pad")
     add_model(p, "fastseg")
