@@ -291,8 +291,12 @@ def _table4(rep: Report, root: Path) -> list[tuple[str, dict[str, int]]]:
             "with Mask2Former: its row is shown beside `full` (our shipped fastseg) and "
             "`mask2former`."
         )
+        from cablesort.presets import PRESETS
+
         rows = []
-        for c, r in s.items():
+        order = [c for c in PRESETS if c in s] + sorted(c for c in s if c not in PRESETS)
+        for c in order:
+            r = s[c]
             if not isinstance(r, dict) or "ci95" not in r:
                 continue
             p = PAPER_TABLE4.get(c, {})
