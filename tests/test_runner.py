@@ -123,3 +123,40 @@ def test_the_ray_backend_gives_the_same_rows(tmp_path):
     rows = _once_each(path, range(6))
     assert "a bug in trial 3" in rows[3, "a"]["failure"]
     assert all("failure" not in r for k, r in rows.items() if k[0] != 3)
+
+
+def test_ctrl_c_stops_every_worker_and_keeps_what_was_written(tmp_path):
+    import os
+    import signal
+
+    path = tmp_path / "t.jsonl"
+    here, out = str(Path(__file__).parent), str(path)
+    code = (
+        "import signal, sys\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        f"sys.path.insert(0, {here!r})\n"
+        "import runner_jobs as jobs\n"
+        "from cablesort.bench.runner import RunCfg, run_seed_jobs\n"
+        "if __name__ == '__main__':\n"
+        "    try:\n"
+        f"        run_seed_jobs(__import__('pathlib').Path({out!r}), list(range(200)),\n"
+        "            ('a', 'b'), lambda r: (r['seed'], r['v']), jobs.ok, (0.3,),\n"
+        "            lambda s, v, m: {}, RunCfg(workers=2, progress=False))\n"
+        "    except KeyboardInterrupt:\n"
+        "        sys.exit(130)\n"
+    )
+    script = tmp_path / "run.py"
+    script.write_text(code)
+    proc = subprocess.Popen([sys.executable, str(script)])
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not path.exists() or len(_rows(path)) < 6):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=30) == 130
+    rows = _rows(path)
+    assert 6 <= len(rows) < 400
+    for pid in {r["pid"] for r in rows if "pid" in r}:  # no worker outlives the run
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+    _run(path, jobs.ok, (0.0,), seeds=range(200), workers=2)
+    _once_each(path, range(200))
