@@ -432,15 +432,23 @@ def _speed(rep: Report, root: Path) -> None:
     files = sorted(root.glob("sim_speed*.json"))
     jobs = []
     for f in sorted(root.glob("table*.jsonl")):
-        walls = {r.get("seed"): r["job_wall_s"] for r in _rows(f) if r.get("job_wall_s")}
-        if walls:
-            jobs.append([f.name, str(len(walls)), f"{statistics.median(walls.values()):.1f}"])
+        # one job = one seed's rows sharing a wall time; runs of other variants are their own
+        made: dict[tuple[Any, float], set[str]] = {}
+        for r in _rows(f):
+            if r.get("job_wall_s"):
+                v = r.get("config") or r.get("rule") or r.get("pad") or "?"
+                made.setdefault((r.get("seed"), r["job_wall_s"]), set()).add(str(v))
+        by_kind: dict[str, list[float]] = {}
+        for (_, wall), variants in made.items():
+            by_kind.setdefault(" + ".join(sorted(variants)), []).append(wall)
+        for kind, walls in sorted(by_kind.items()):
+            jobs.append([f.name, kind, str(len(walls)), f"{statistics.median(walls):.1f}"])
     if not files and not jobs:
         return
     rep.h("Simulation speed")
     if jobs:
         rep.p("Wall time of one scene's job (all its variants) in one worker:")
-        rep.table(["file", "jobs timed", "median wall s per job"], jobs)
+        rep.table(["file", "variants per job", "jobs timed", "median wall s per job"], jobs)
     for f in files:
         s = _load(f) or {}
         rep.p(
