@@ -129,3 +129,26 @@ def test_lanes_fill_from_the_middle_outwards():
     assert c[0, 1] == pytest.approx(0.335)  # the middle lane first
     assert c[1, 1] == pytest.approx(0.335 + w) and c[2, 1] == pytest.approx(0.335 - w)
     assert sorted(np.round(c[:, 1], 4)) == sorted(np.round(0.25 + w * (np.arange(5) + 0.5), 4))
+
+
+def test_fit_footprint_turns_a_curled_cable_into_the_region():
+    import numpy as np
+
+    from cablesort.control.place import PlaceCfg, fit_footprint
+
+    region = (-0.45, 0.25, 0.45, 0.42)
+    # a hook: the grasped piece along x, then a 0.25 m leg going off at 60 degrees
+    piece = np.c_[np.linspace(-0.1, 0.1, 50), np.zeros(50)]
+    leg = np.array([0.1, 0.0]) + np.linspace(0, 0.25, 60)[:, None] * [np.cos(1.05), np.sin(1.05)]
+    pts = np.r_[piece, leg] + [0.0, -0.3]
+    grasp = np.array([[-0.05, -0.3], [0.05, -0.3]])
+    lane_y = 0.335
+    _, _, plain = fit_footprint(
+        pts, grasp, region, lane_y, PlaceCfg(fit_yaws_deg=(0.0,), fit_xs=(0.0,))
+    )
+    centre, yaw, share = fit_footprint(pts, grasp, region, lane_y, PlaceCfg())
+    assert plain < 0.85 and share > plain + 0.1  # the leg leaves the 0.17 m band unless turned
+    assert centre[1] == lane_y and abs(np.degrees(yaw)) <= 40
+    # a straight cable needs no turn: the plain pose already fits, and the tie rule keeps it
+    _, yaw0, s0 = fit_footprint(piece + [0, -0.3], grasp, region, lane_y, PlaceCfg())
+    assert s0 == 1.0 and yaw0 == 0.0

@@ -185,6 +185,21 @@ def _placed(world: Any, prep: PreparedScene, arcs: dict[str, float], cfg: Straig
     return ok, m
 
 
+def _fit(prep: PreparedScene, lane_xy: np.ndarray, cfg: StraightenCfg):
+    """:func:`~cablesort.control.place.fit_footprint` on what the controller saw: the planned
+    instance's pixels lifted to the table through the believed calibration, and the plan's
+    grasp points (left = smaller x)."""
+    from cablesort.control.place import fit_footprint
+
+    ys, xs = np.nonzero(prep.masks[prep.plan.target])
+    step = max(1, len(xs) // 2000)
+    uv = np.c_[xs[::step], ys[::step]].astype(float)
+    pts = prep.calib.lift(uv, prep.plan.radius)[:, :2]
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    grasp = prep.plan.xyz[np.argsort(prep.plan.xyz[:, 0]), :2]
+    return fit_footprint(pts, grasp, prep.scene.target_region, float(lane_xy[1]), cfg.place)
+
+
 def straighten_and_place(
     w: Any,
     arms: Any,
@@ -262,14 +277,20 @@ def straighten_and_place(
     row["straightened"] = reason == "ok"
     if held:
         floor = prep.calib.table_z - cfg.descend_depth
+        centre, yaw = lane_xy, 0.0
+        if cfg.place.fit_footprint:
+            centre, yaw, share = _fit(prep, lane_xy, cfg)
+            row.update(place_yaw_deg=round(float(np.degrees(yaw)), 1), place_fit=round(share, 3))
+            row["place_x"] = round(float(centre[0]), 3)
         row["touched_table"] = place(
             arms,
-            lane_xy,
+            centre,
             prep.calib.table_z,
             {a: floor + prep.error_draw.tcp[a][2] for a in ("left", "right")},
             prep.plan.radius,
             cfg.place,
             lambda: row.__setitem__("held_at_release", holding(w, t)),
+            yaw,
         )
         w.step(int(round(cfg.settle / w.model.opt.timestep)))
         row["placed"], pm = _placed(w, prep, arcs, cfg, lane)

@@ -38,6 +38,7 @@ __all__ = [
     "open_level",
     "release",
     "place",
+    "fit_footprint",
 ]
 
 SIDES = ("left", "right")
@@ -62,6 +63,12 @@ class PlaceCfg:
         backoff: Phase 2 withdraws the fingertips this far plus the cable's diameter.
         backoff_speed: Phase 2 speed.
         retreat: Phase 3 lifts this far.
+        fit_footprint: Choose the chord's yaw and the pair's position along the lane so that the
+            cable's observed shape, moved rigidly with the grasp pair, lies inside the target
+            region as far as possible (:func:`fit_footprint`); off: chord along the lane, pair
+            at the lane centre. Experimental (measured on development seeds only).
+        fit_yaws_deg: Chord yaws tried, degrees from the lane direction (+x).
+        fit_xs: Pair midpoint offsets along the lane tried, m from the region's centre.
     """
 
     n_lanes: int = 5
@@ -72,6 +79,9 @@ class PlaceCfg:
     backoff: float = 0.005
     backoff_speed: float = 0.01
     retreat: float = 0.10
+    fit_footprint: bool = False
+    fit_yaws_deg: tuple[float, ...] = (-40.0, -30.0, -20.0, -10.0, 0.0, 10.0, 20.0, 30.0, 40.0)
+    fit_xs: tuple[float, ...] = (-0.2, -0.1, 0.0, 0.1, 0.2)
 
     def validate(self) -> None:
         """Raise :class:`SpecError` naming the first impossible field."""
@@ -98,9 +108,62 @@ def lane_centres(region: tuple[float, float, float, float], n_lanes: int) -> np.
     return np.c_[np.full(n_lanes, 0.5 * (region[0] + region[2])), ys[order]]
 
 
-def carry(arms: DualArm, centre: np.ndarray, speed: float) -> MoveResult:
+def fit_footprint(
+    points: np.ndarray,
+    grasp: np.ndarray,
+    region: tuple[float, float, float, float],
+    lane_y: float,
+    cfg: PlaceCfg,
+) -> tuple[np.ndarray, float, float]:
+    """Where to put the pair so the cable's footprint stays in the region.
+
+    The cable springs back towards its rest shape once released; the shape it had on the table
+    (seen by the camera) stands in for it. That shape is moved rigidly with the grasp pair, the
+    midpoint to ``(x, lane_y)`` and the chord turned to ``yaw``, for every ``x`` in
+    ``cfg.fit_xs`` and ``yaw`` in ``cfg.fit_yaws_deg``; the pose keeping the largest share of it
+    inside ``region`` wins (ties within 2 %: the smaller turn, then the nearer centre).
+
+    Args:
+        points: (N, 2) the target cable's observed points on the table (x, y), m.
+        grasp: (2, 2) the left and right grasp points (x, y), m.
+        region: Target region (x0, y0, x1, y1), m.
+        lane_y: The lane's centre line, m.
+        cfg: Settings.
+
+    Returns:
+        ``(centre (2,), yaw_rad, share inside)``.
+    """
+    mid0 = grasp.mean(axis=0)
+    d0 = grasp[1] - grasp[0]
+    rel = points - mid0
+    x_mid = 0.5 * (region[0] + region[2])
+    best_key: tuple[float, float, float] | None = None
+    chosen = (np.array([x_mid, lane_y]), 0.0, 0.0)
+    for yaw_deg in cfg.fit_yaws_deg:
+        yaw = np.radians(yaw_deg)
+        phi = yaw - np.arctan2(d0[1], d0[0])
+        c, s = np.cos(phi), np.sin(phi)
+        turned = rel @ np.array([[c, s], [-s, c]])
+        for dx in cfg.fit_xs:
+            centre = np.array([x_mid + dx, lane_y])
+            p = turned + centre
+            share = float(
+                np.mean(
+                    (p[:, 0] >= region[0])
+                    & (p[:, 0] <= region[2])
+                    & (p[:, 1] >= region[1])
+                    & (p[:, 1] <= region[3])
+                )
+            )
+            key = (round(share / 0.02), -abs(yaw_deg), -abs(dx))
+            if best_key is None or key > best_key:
+                best_key, chosen = key, (centre, float(yaw), share)
+    return chosen
+
+
+def carry(arms: DualArm, centre: np.ndarray, speed: float, yaw: float = 0.0) -> MoveResult:
     """Carry the pair rigidly: midpoint to ``centre`` (x, y; m) at its current height, chord
-    turned onto +x (the left gripper keeps the smaller x).
+    turned onto ``yaw`` (rad from +x; |yaw| < 90°, so the left gripper keeps the smaller x).
 
     Returns:
         The move's outcome (never guarded); its ``time`` is the carry's duration, s.
@@ -108,7 +171,7 @@ def carry(arms: DualArm, centre: np.ndarray, speed: float) -> MoveResult:
     start = {a: arms.ik.tcp(a) for a in SIDES}
     mid0 = 0.5 * (start["left"][0] + start["right"][0])
     chord = start["right"][0] - start["left"][0]
-    theta = -float(np.arctan2(chord[1], chord[0]))  # turn onto +x
+    theta = yaw - float(np.arctan2(chord[1], chord[0]))  # turn onto the yaw
     mid1 = np.array([centre[0], centre[1], mid0[2]])
     half = 0.5 * float(np.linalg.norm(chord[:2]))
     dur = max(
@@ -178,6 +241,7 @@ def place(
     radius: float,
     cfg: PlaceCfg,
     before_release: Callable[[], None] | None = None,
+    yaw: float = 0.0,
 ) -> dict[str, bool]:
     """Rise, :func:`carry` to ``lane_xy``, go down, :func:`lower` onto the table, :func:`release`.
 
@@ -189,13 +253,14 @@ def place(
         radius: The cable radius the controller believes in, m.
         cfg: Settings.
         before_release: Called once the cable is down, before the jaws open.
+        yaw: The chord's direction after the carry, rad from +x (:func:`fit_footprint`).
 
     Returns:
         Per arm, whether its guard stopped the lowering (it met the table).
     """
     up = {a: np.array([0.0, 0.0, table_z + cfg.carry_height - arms.ik.tcp(a)[0][2]]) for a in SIDES}
     arms.move(up, speed=cfg.carry_speed)
-    carry(arms, lane_xy, cfg.carry_speed)
+    carry(arms, lane_xy, cfg.carry_speed, yaw)
     down = {
         a: np.array([0.0, 0.0, table_z + cfg.approach_height - arms.ik.tcp(a)[0][2]]) for a in SIDES
     }
