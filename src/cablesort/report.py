@@ -160,8 +160,11 @@ def _variant(stem: str, base: str) -> str:
     parts = [x for x in stem[len(base) :].split(".") if x]
     pad = "flat pad" if "flat" in parts else "eagle claw"
     errors = next((x.removeprefix("errors-") for x in parts if x.startswith("errors-")), None)
-    masks = next((x for x in parts if x != "flat" and not x.startswith("errors-")), "true")
+    masks = next(
+        (x for x in parts if x not in ("flat", "fit") and not x.startswith("errors-")), "true"
+    )
     words = [f"{masks} masks", "realistic errors" if errors is None else f"errors {errors}"]
+    words += ["footprint-fitted placement"] if "fit" in parts else []
     return ", ".join(([pad] if base == "table3" else []) + words)
 
 

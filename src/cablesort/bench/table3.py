@@ -34,14 +34,18 @@ PAPER_TABLE3 = {
 RATES = ("lifted", "straightened", "placed", "task")
 
 
-def table3_stem(masks: str = "gt", errors: str = "realistic", pad: str = "eagle_claw") -> str:
+def table3_stem(
+    masks: str = "gt", errors: str = "realistic", pad: str = "eagle_claw", fit: bool = False
+) -> str:
     """File stem: ``table3``, plus ``.<pad>`` for a pad other than the eagle claw, ``.<masks>``
-    for a segmenter's masks and ``.errors-<preset>`` for errors other than ``realistic``."""
+    for a segmenter's masks, ``.errors-<preset>`` for errors other than ``realistic`` and
+    ``.fit`` for the footprint-fitted placement."""
     return (
         "table3"
         + (f".{pad}" if pad != "eagle_claw" else "")
         + (f".{masks}" if masks != "gt" else "")
         + (f".errors-{errors}" if errors != "realistic" else "")
+        + (".fit" if fit else "")
     )
 
 
@@ -103,7 +107,7 @@ def bench_table3(
     error_preset(errors)
     cached_segmenter(masks, checkpoint)  # a missing model or checkpoint fails before any physics
     root = ensure_writable_dir(out)
-    stem = table3_stem(masks, errors, pad)
+    stem = table3_stem(masks, errors, pad, cfg.place.fit_footprint)
     seeds = list(range(seed_start, seed_start + trials))
 
     def failed(seed: int, rule: str, message: str) -> dict[str, Any]:

@@ -39,6 +39,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         choices=["eagle_claw", "flat"],
         help="fingertip pad (default eagle_claw, the paper's)",
     )
+    t3.add_argument(
+        "--fit-footprint",
+        action="store_true",
+        help="experimental: turn and slide the pair so the cable's observed shape fits the "
+        "target region (PlaceCfg.fit_footprint)",
+    )
     t3.set_defaults(func=_table3)
 
     t4 = bs.add_parser(
@@ -148,7 +154,10 @@ def _robot_flags(p: argparse.ArgumentParser, trials_help: str) -> None:
 
 def _table3(a: argparse.Namespace) -> None:
     from cablesort.bench.table3 import bench_table3, format_table3, table3_stem
+    from cablesort.control.place import PlaceCfg
+    from cablesort.straightening import StraightenCfg
 
+    cfg = StraightenCfg(pad=a.pad, place=PlaceCfg(fit_footprint=a.fit_footprint))
     summary = bench_table3(
         a.out,
         trials=a.trials,
@@ -159,9 +168,10 @@ def _table3(a: argparse.Namespace) -> None:
         masks=a.masks,
         checkpoint=a.checkpoint,
         errors=a.errors,
+        cfg=cfg,
     )
     print(format_table3(summary))
-    stem = table3_stem(a.masks, a.errors, a.pad)
+    stem = table3_stem(a.masks, a.errors, a.pad, a.fit_footprint)
     print(f"-> {a.out}/{stem}.jsonl, {a.out}/{stem}.summary.json")
 
 
