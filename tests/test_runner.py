@@ -160,3 +160,25 @@ def test_ctrl_c_stops_every_worker_and_keeps_what_was_written(tmp_path):
             os.kill(pid, 0)
     _run(path, jobs.ok, (0.0,), seeds=range(200), workers=2)
     _once_each(path, range(200))
+
+
+def test_workers_that_cannot_start_are_one_clear_error(tmp_path):
+    path = tmp_path / "t.jsonl"
+    here, out = str(Path(__file__).parent), str(path)
+    script = tmp_path / "no_guard.py"  # no __main__ guard: every spawned worker dies at import
+    script.write_text(
+        f"import sys; sys.path.insert(0, {here!r})\n"
+        "import runner_jobs as jobs\n"
+        "from cablesort.bench.runner import RunCfg, run_seed_jobs\n"
+        "from cablesort.errors import CableSortError\n"
+        "try:\n"
+        f"    run_seed_jobs(__import__('pathlib').Path({out!r}), list(range(20)), ('a', 'b'),\n"
+        "        lambda r: (r['seed'], r['v']), jobs.ok, (0.0,), lambda s, v, m: {},\n"
+        "        RunCfg(workers=2, progress=False))\n"
+        "except CableSortError as e:\n"
+        "    print('ERROR', e)\n"
+        "    sys.exit(2)\n"
+    )
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "__main__" in r.stdout.splitlines()[-1]
+    assert not path.exists() or not _rows(path)  # nothing recorded as failed trials

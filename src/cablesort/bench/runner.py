@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from cablesort.errors import SpecError
+from cablesort.errors import CableSortError, SpecError
 
 __all__ = ["RunCfg", "BACKENDS", "load_rows", "run_seed_jobs"]
 
@@ -183,6 +183,7 @@ def run_seed_jobs(
 def _worker_main(conn: Any, job: Callable[..., list[Row]], args: tuple[Any, ...]) -> None:
     """A worker: run the seeds it is sent, one at a time, until it gets None."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops us on Ctrl-C
+    conn.send(("ready", None, None))  # bootstrapped: a death from now on is a job's
     while True:
         seed = conn.recv()
         if seed is None:
@@ -203,6 +204,7 @@ class _Slot:
         child.close()
         self.seed: int | None = None
         self.t0 = 0.0
+        self.started = False  # it said "ready"
 
     def give(self, seed: int) -> None:
         self.conn.send(seed)
@@ -249,6 +251,9 @@ def _run_pool(todo, job, args, cfg: RunCfg, sink: _Sink, fail) -> None:
                     except (EOFError, OSError):
                         status = "died"
                     else:
+                        if status == "ready":
+                            s.started = True
+                            continue
                         s.seed = None
                         if status == "ok":
                             sink.write(payload, wall=time.monotonic() - s.t0)
@@ -257,6 +262,13 @@ def _run_pool(todo, job, args, cfg: RunCfg, sink: _Sink, fail) -> None:
                         continue
                 if not s.proc.is_alive():
                     seed, code = s.seed, s.proc.exitcode
+                    if not s.started:
+                        raise CableSortError(
+                            f"worker processes die before they start (exit code {code}); a "
+                            "script that runs a bench with --workers > 1 needs the "
+                            "`if __name__ == '__main__':` guard (workers are spawned and "
+                            "import it again)"
+                        )
                     s.stop(force=True)
                     slots[i] = _Slot(ctx, job, args)
                     tries[seed] = tries.get(seed, 0) + 1
