@@ -93,16 +93,27 @@ def load_rows(path: Path, key: Callable[[Row], Hashable]) -> dict[Hashable, Row]
 class _Sink:
     """Appends rows to the JSONL file once per key; counts and shows progress."""
 
-    def __init__(self, path: Path, key: Callable[[Row], Hashable], total: int, cfg: RunCfg, desc):
+    def __init__(
+        self,
+        path: Path,
+        key: Callable[[Row], Hashable],
+        done: dict[Hashable, Row],
+        total: int,
+        cfg: RunCfg,
+        desc: str,
+    ) -> None:
         from tqdm import tqdm
 
-        self.done = load_rows(path, key)
+        self.done = done  # the rows already in the file (load_rows)
         self.key = key
         self.failures = 0
-        # a cut-off last line would glue onto the next row: start on a fresh line
-        text = path.read_bytes()[-1:] if path.exists() else b"\n"
+        last = b"\n"
+        if path.exists() and path.stat().st_size:
+            with open(path, "rb") as f:
+                f.seek(-1, 2)
+                last = f.read(1)
         self.f = open(path, "a")  # noqa: SIM115 - closed in close()
-        if text not in (b"\n", b""):
+        if last != b"\n":  # a cut-off last line would glue onto the next row
             self.f.write("\n")
         self.bar = tqdm(total=total, desc=desc, unit="job", disable=not cfg.progress)
 
@@ -155,7 +166,7 @@ def run_seed_jobs(
     cfg = (run or RunCfg()).validate()
     done = load_rows(path, key)
     todo = [s for s in seeds if any((s, v) not in done for v in variants)]
-    sink = _Sink(path, key, len(todo), cfg, desc)
+    sink = _Sink(path, key, done, len(todo), cfg, desc)
 
     def fail(seed: int, message: str) -> None:
         sink.write([failed(seed, v, message) for v in variants], failed=True)

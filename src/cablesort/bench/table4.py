@@ -195,9 +195,6 @@ def bench_table4(
             physics).
     """
     run = _check(trials, workers, progress, run)
-    presets = _presets(configs)
-    root = ensure_writable_dir(out)
-    seeds = list(range(seed_start, seed_start + trials))
 
     def failed(seed: int, config: str, message: str) -> dict[str, Any]:
         return {
@@ -209,25 +206,56 @@ def bench_table4(
             **{k: False for k in RATES},
         }
 
+    return _run_presets(
+        out,
+        "table4",
+        range(seed_start, seed_start + trials),
+        _presets(configs),
+        _trial_job,
+        (),
+        failed,
+        summarize_table4,
+        {"trial_sim_budget_s": TRIAL_SIM_BUDGET},
+        run,
+    )
+
+
+def _run_presets(
+    out: str | Path,
+    stem: str,
+    seeds: range,
+    presets: tuple[Preset, ...],
+    job: Any,
+    args: tuple[Any, ...],
+    failed: Any,
+    summarize: Any,
+    extra: dict[str, Any],
+    run: RunCfg,
+) -> dict[str, Any]:
+    """Run ``job(seed, presets, *args)`` for every seed missing a row per preset into
+    ``<stem>.jsonl``; summarize every configuration in the file into ``<stem>.summary.json``
+    (with ``presets``, ``hardware``, ``seeds`` and ``extra``)."""
+    root = ensure_writable_dir(out)
+    seeds = list(seeds)
     done = run_seed_jobs(
-        root / "table4.jsonl",
+        root / f"{stem}.jsonl",
         seeds,
         tuple(p.name for p in presets),
         lambda r: (r["seed"], r["config"]),
-        _trial_job,
-        (presets,),
+        job,
+        (presets, *args),
         failed,
         run,
-        "table4",
+        stem.split(".")[-1],
     )
     names = _in_file(done, presets)
     rows = [done[(s, c)] for s in seeds for c in names if (s, c) in done]
-    summary = summarize_table4(rows, names)
+    summary = summarize(rows, names)
     summary["presets"] = {c: PRESETS[c].to_dict() for c in names if c in PRESETS}
     summary["hardware"] = f"{platform.machine()} CPU"
-    summary["trial_sim_budget_s"] = TRIAL_SIM_BUDGET
     summary["seeds"] = [seeds[0], seeds[-1]]
-    atomic_write_json(root / "table4.summary.json", summary, indent=1)
+    summary.update(extra)
+    atomic_write_json(root / f"{stem}.summary.json", summary, indent=1)
     return summary
 
 
@@ -312,9 +340,6 @@ def bench_episodes(
     run = _check(trials, workers, progress, run)
     if max_steps < 1:
         raise SpecError("--max-steps", f"must be >= 1, got {max_steps}")
-    presets = _presets(configs)
-    root = ensure_writable_dir(out)
-    seeds = list(range(seed_start, seed_start + trials))
 
     def failed(seed: int, config: str, message: str) -> dict[str, Any]:
         return {
@@ -327,26 +352,18 @@ def bench_episodes(
             "sorted": [],
         }
 
-    done = run_seed_jobs(
-        root / "table4.episodes.jsonl",
-        seeds,
-        tuple(p.name for p in presets),
-        lambda r: (r["seed"], r["config"]),
+    return _run_presets(
+        out,
+        "table4.episodes",
+        range(seed_start, seed_start + trials),
+        _presets(configs),
         _episode_job,
-        (presets, max_steps),
+        (max_steps,),
         failed,
+        summarize_episodes,
+        {"max_steps": max_steps},
         run,
-        "episodes",
     )
-    names = _in_file(done, presets)
-    rows = [done[(s, c)] for s in seeds for c in names if (s, c) in done]
-    summary = summarize_episodes(rows, names)
-    summary["presets"] = {c: PRESETS[c].to_dict() for c in names if c in PRESETS}
-    summary["hardware"] = f"{platform.machine()} CPU"
-    summary["max_steps"] = max_steps
-    summary["seeds"] = [seeds[0], seeds[-1]]
-    atomic_write_json(root / "table4.episodes.summary.json", summary, indent=1)
-    return summary
 
 
 def summarize_episodes(rows: list[dict[str, Any]], configs: tuple[str, ...]) -> dict[str, Any]:
