@@ -483,3 +483,31 @@ def test_photo_augmentation_changes_pixels_not_labels(tiny_data):
         tiny_data / "ds", run, cfg, FastSegCfg(width=96, channels=(8, 16)), progress=False
     )
     assert FastSeg.from_checkpoint(run / "best.pt").meta["photo_aug"] is True
+
+
+def test_zoom_enlarges_cables_in_the_training_batch(tiny_data):
+    from cablesort.dataset.reader import load_training_dir
+    from cablesort.perception.fastseg_train import fastseg_batch
+
+    items = load_training_dir(tiny_data / "ds")
+    cfg = FastSegCfg()
+
+    def widths(zoom: float) -> list[float]:
+        out = []
+        rng = np.random.default_rng(0)
+        for _ in range(40):
+            _, y, _ = fastseg_batch(items[:1], cfg, rng, crop=320, zoom=zoom)
+            fg = (y[0] > 0).numpy()
+            if fg.sum() > 200:  # fg area over skeleton length: the cable's width
+                from skimage.morphology import skeletonize
+
+                out.append(fg.sum() / max(skeletonize(fg).sum(), 1))
+        return out
+
+    plain, zoomed = widths(1.0), widths(3.0)
+    ref = np.median(plain)
+    assert max(plain) < 1.2 * ref  # without zoom the cable keeps its width in every crop
+    wide = sum(w > 1.2 * ref for w in zoomed)  # with it about half the images are enlarged
+    assert 6 <= wide <= len(zoomed) - 6
+    x, _, _ = fastseg_batch(items[:1], cfg, np.random.default_rng(3), crop=320, zoom=3.0)
+    assert tuple(x.shape) == (1, 3, 320, 320)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from cablesort.errors import SpecError
+from cablesort.sim.appearance import BUSY_KINDS, table_texture
 from cablesort.sim.cable import self_crossings
 from cablesort.sim.scene import sample_scene, scene_preset
 
@@ -18,6 +19,12 @@ RICH = scene_preset("rich")
 
 def _first(pred, seeds=range(0, 200)):
     return next(s for s in seeds if pred(sample_scene(s, RICH)))
+
+
+def _min_colour_gap(sc) -> float:
+    cols = np.array([c.rgba[:3] for c in sc.cables])
+    d = np.linalg.norm(cols[:, None] - cols[None], axis=-1)
+    return float(d[np.triu_indices(len(cols), 1)].min())
 
 
 def test_a_self_crossing_cable_has_its_crossing_in_the_ground_truth():
@@ -39,14 +46,21 @@ def test_shared_colours_and_classic_scenes_are_drawn_as_before():
     classic = json.loads(sample_scene(7).to_json())
     assert not any(c["self_collide"] for c in classic["cables"])
     # where the rich draw added nothing, it is the classic scene: the kinds use their own stream
+    # (the camera's height and tilt may come from the wide range; everything else is classic's)
     plain = _first(
         lambda sc: (
             not any(c.self_collide for c in sc.cables)
-            and len({c.rgba for c in sc.cables}) == sc.n_cables
+            and _min_colour_gap(sc) > 0.2
             and not sc.distractors
+            and sc.table.kind not in BUSY_KINDS
+            and (sc.camera.width, sc.camera.height) == (640, 480)
         )
     )
-    assert sample_scene(plain, RICH).to_json() == sample_scene(plain).to_json()
+    rich, base = sample_scene(plain, RICH).to_dict(), sample_scene(plain).to_dict()
+    cam_r, cam_b = rich.pop("camera"), base.pop("camera")
+    assert rich == base
+    for k in ("fovy", "exposure", "gamma", "noise_std", "width", "height"):
+        assert cam_r[k] == cam_b[k]
     shared = _first(
         lambda sc: len({np.round(c.rgba, 1).tobytes() for c in sc.cables}) < sc.n_cables
     )
@@ -91,3 +105,28 @@ def test_distractors_are_on_the_table_away_from_the_cables_and_never_a_cable_in_
     seen = np.abs(rgb.astype(int) - rgb0.astype(int)).max(-1) > 30
     assert seen.sum() > 500  # the objects are in the picture ...
     assert (seg[seen & (seg >= 0)]).size < 0.05 * seen.sum()  # ... and not labelled as cables
+
+
+def test_rich_scenes_draw_busy_tops_other_image_shapes_and_closer_cameras():
+    from cablesort.dataset.sample import render_sample
+
+    scenes = [sample_scene(s, RICH) for s in range(40)]
+    kinds = {sc.table.kind for sc in scenes}
+    assert kinds & set(BUSY_KINDS) and kinds - set(BUSY_KINDS)
+    assert {(sc.camera.width, sc.camera.height) for sc in scenes} == {
+        (640, 480),
+        (480, 640),
+        (640, 360),
+    }
+    heights = [float(sc.camera.pos[2]) for sc in scenes]
+    assert min(heights) < 0.5 and max(heights) > 0.8  # classic: 0.55-0.75 m
+    for kind in BUSY_KINDS:  # every busy top is a real picture with detail, not a flat colour
+        sc = next(sc for sc in scenes if sc.table.kind == kind) if kind in kinds else None
+        table = sc.table if sc else dataclasses.replace(scenes[0].table, kind=kind)
+        tex = table_texture(table)
+        assert tex.dtype == np.uint8 and tex.shape == (2048, 2048, 3)
+        assert tex.std() > 10, kind
+    portrait = next(sc.seed for sc in scenes if sc.camera.width == 480)
+    sample = render_sample(portrait, RICH)
+    assert sample.rgb.shape == (640, 480, 3)
+    assert sample.seg.shape == (640, 480) and (sample.seg >= 0).any()

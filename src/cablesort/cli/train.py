@@ -49,6 +49,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "motion blur, JPEG)",
     )
     p.add_argument(
+        "--zoom",
+        type=float,
+        default=1.0,
+        help="fastseg: enlarge half of the images by up to this factor (thicker cables, closer "
+        "cameras; 1 = off)",
+    )
+    p.add_argument(
         "--init",
         default=None,
         help="start a new run from this checkpoint's weights and architecture (fastseg, "
@@ -135,6 +142,8 @@ def run(a: argparse.Namespace) -> None:
         raise CableSortError("--fg-loss: fastseg only")
     if a.photo_aug and a.model != "fastseg":
         raise CableSortError("--photo-aug: fastseg only")
+    if a.zoom != 1.0 and (a.model != "fastseg" or not 1.0 <= a.zoom <= 4.0):
+        raise CableSortError("--zoom: fastseg only, in [1, 4]")
     adapter = make_adapter(a.model, model_cfg, fg_loss=a.fg_loss)
     cfg = TrainCfg(
         steps=a.steps,
@@ -144,6 +153,7 @@ def run(a: argparse.Namespace) -> None:
         data_weights=tuple(a.data_weights or ()),
         device=a.device,
         photo_aug=a.photo_aug,
+        zoom=a.zoom,
     )
     log = train_model(adapter, a.data, a.out, cfg, init=a.init)
     print(f"trained to step {log.get('step')}: {log} -> {a.out}/best.pt, {a.out}/last.pt")

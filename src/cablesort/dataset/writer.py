@@ -82,7 +82,8 @@ def _make_one(
         )
         return seed, f"sim_unstable: {e}"
     write_png(d.image(seed), sample.rgb)
-    image = {"id": seed, "file_name": f"images/{seed}.png", "width": width, "height": height}
+    h, w = sample.rgb.shape[:2]  # the scene may draw its own size (rich scenes)
+    image = {"id": seed, "file_name": f"images/{seed}.png", "width": w, "height": h}
     atomic_write_json(
         d.part(seed),
         {"image": image, "annotations": coco_annotations(sample, seed)},

@@ -36,9 +36,17 @@ __all__ = [
 
 
 def fastseg_batch(
-    items: list[Item], cfg: FastSegCfg, rng: np.random.Generator, crop: int = 0, photo: bool = False
+    items: list[Item],
+    cfg: FastSegCfg,
+    rng: np.random.Generator,
+    crop: int = 0,
+    photo: bool = False,
+    zoom: float = 1.0,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Images (B, 3, h, w), full-resolution labels (B, h, w), half-resolution labels."""
+    """Images (B, 3, h, w), full-resolution labels (B, h, w), half-resolution labels.
+
+    With ``zoom`` > 1 half of the images are enlarged by a factor drawn in [1, zoom] (after
+    the resize to the network's width, before the crop)."""
     xs, ys, hs = [], [], []
     for path, anns, _ in items:
         rgb = read_rgb(path)
@@ -48,6 +56,12 @@ def fastseg_batch(
         if size != rgb.shape[:2]:
             rgb = cv2.resize(rgb, (size[1], size[0]), interpolation=cv2.INTER_AREA)
             lab = cv2.resize(lab, (size[1], size[0]), interpolation=cv2.INTER_NEAREST)
+        if zoom > 1 and rng.uniform() < 0.5:
+            z = float(rng.uniform(1.0, zoom))
+            zs = (int(size[1] * z), int(size[0] * z))
+            rgb = cv2.resize(rgb, zs, interpolation=cv2.INTER_LINEAR)
+            lab = cv2.resize(lab, zs, interpolation=cv2.INTER_NEAREST)
+            size = (zs[1], zs[0])
         if crop:
             ch, cw = min(crop, size[0]) // 32 * 32, min(crop, size[1]) // 32 * 32
             y0 = int(rng.integers(0, size[0] - ch + 1))
@@ -131,7 +145,8 @@ class FastSegAdapter:
     def loss(self, items, rng, cfg):
         dev = next(self.net.parameters()).device
         x, y, y_half = (
-            t.to(dev) for t in fastseg_batch(items, self.cfg, rng, cfg.crop, cfg.photo_aug)
+            t.to(dev)
+            for t in fastseg_batch(items, self.cfg, rng, cfg.crop, cfg.photo_aug, cfg.zoom)
         )
         fg_logit, emb = self.net(x)
         loss, fl, disc = fastseg_loss(fg_logit, emb, y, y_half, self.cfg, self.fg_loss)

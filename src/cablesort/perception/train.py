@@ -65,6 +65,9 @@ class TrainCfg:
             bare CUDA index ``N`` (see :func:`torch_device`).
         photo_aug: fastseg: also the changes real photos bring, beyond the renderer's range
             (:func:`_photo_augment`: greyscale, strong under/over-exposure, motion blur, JPEG).
+        zoom: fastseg: half of the images are enlarged by a factor drawn in [1, zoom] before
+            cropping (cables up to ``zoom`` times wider than the renderer's 5-11 px; a
+            closer camera or a photo of thick cables). 1: off.
     """
 
     steps: int = 2000
@@ -79,6 +82,7 @@ class TrainCfg:
     data_weights: tuple[float, ...] = ()
     device: str = "cpu"
     photo_aug: bool = False
+    zoom: float = 1.0
 
 
 def torch_device(name: str) -> torch.device:
@@ -212,6 +216,8 @@ def train_model(
         meta["data_weights"] = list(cfg.data_weights)
     if cfg.photo_aug:
         meta["photo_aug"] = True
+    if cfg.zoom > 1:
+        meta["zoom"] = cfg.zoom
     last = run / "last.pt"
     if init is not None and not last.is_file():
         fresh = init_weights(net, init)

@@ -14,14 +14,21 @@ from cablesort.errors import SpecError
 
 __all__ = [
     "TABLE_KINDS",
+    "BUSY_KINDS",
     "TableSpec",
     "LightSpec",
     "table_texture",
     "sample_table",
+    "sample_busy_table",
     "sample_lights",
 ]
 
 TABLE_KINDS = ("flat", "noise", "wood", "cloth", "checker", "stripes", "blobs")
+BUSY_KINDS = ("splatter", "tiles", "text", "photo")
+"""Busier tops that only the ``rich`` scenes draw (:func:`sample_busy_table`): paint splatter,
+tiles with grout lines, printed text and photo-like multi-scale colour noise, drawn at a finer
+texel (2048 px across the top, under 1 mm) so their detail is at the cables' scale."""
+BUSY_TEXTURE_SIZE = 2048
 
 
 @dataclass(frozen=True)
@@ -30,7 +37,7 @@ class TableSpec:
 
     Attributes:
         size: (half-x, half-y) of the top, m. The top surface is the plane z = 0.
-        kind: One of :data:`TABLE_KINDS`.
+        kind: One of :data:`TABLE_KINDS` or :data:`BUSY_KINDS`.
         rgb1: Primary colour, 3 floats in [0, 1].
         rgb2: Secondary colour (grain, weave, pattern), 3 floats in [0, 1].
         texture_seed: Seed of the procedural texture.
@@ -50,8 +57,10 @@ class TableSpec:
 
     def validate(self, name: str = "table") -> None:
         """Raise :class:`SpecError` naming the first impossible field."""
-        if self.kind not in TABLE_KINDS:
-            raise SpecError(f"{name}.kind", f"must be one of {TABLE_KINDS}, got {self.kind!r}")
+        if self.kind not in TABLE_KINDS + BUSY_KINDS:
+            raise SpecError(
+                f"{name}.kind", f"must be one of {TABLE_KINDS + BUSY_KINDS}, got {self.kind!r}"
+            )
         if min(self.size) <= 0:
             raise SpecError(f"{name}.size", f"half-sizes must be > 0, got {self.size!r}")
         if not 0 <= self.friction < 10:
@@ -93,6 +102,8 @@ def table_texture(table: TableSpec, size: int = 512) -> np.ndarray:
     Returns:
         (size, size, 3) uint8 image.
     """
+    if table.kind in BUSY_KINDS:
+        return _busy_texture(table, BUSY_TEXTURE_SIZE if size == 512 else size)
     rng = np.random.default_rng(table.texture_seed)
     yy, xx = np.mgrid[0:size, 0:size].astype(np.float32) / size
     kind = table.kind
@@ -128,6 +139,128 @@ def table_texture(table: TableSpec, size: int = 512) -> np.ndarray:
     c2 = np.asarray(table.rgb2, np.float32)
     img = (1 - w) * c1 + w * c2
     return np.clip(img * 255, 0, 255).astype(np.uint8)
+
+
+def _random_colours(rng: np.random.Generator, n: int) -> np.ndarray:
+    """(n, 3) uint8 colours: saturated hues, greys, near-black and near-white mixed."""
+    import cv2
+
+    hsv = np.stack(
+        [rng.integers(0, 180, n), rng.integers(0, 256, n), rng.integers(20, 256, n)], axis=1
+    ).astype(np.uint8)
+    rgb = cv2.cvtColor(hsv[None], cv2.COLOR_HSV2RGB)[0]
+    grey = rng.uniform(size=n) < 0.3
+    rgb[grey] = rng.integers(0, 256, (int(grey.sum()), 1))
+    return rgb
+
+
+def _busy_texture(table: TableSpec, size: int) -> np.ndarray:
+    """(size, size, 3) uint8 texture of a busy kind (:data:`BUSY_KINDS`)."""
+    import cv2
+
+    rng = np.random.default_rng(table.texture_seed)
+    c1 = tuple(int(255 * c) for c in table.rgb1)
+    img = np.empty((size, size, 3), np.uint8)
+    img[:] = c1
+    kind = table.kind
+    if kind == "splatter":  # drops, flicks and thin trails of several paints
+        cols = _random_colours(rng, int(rng.integers(2, 6)))
+        for _ in range(int(rng.integers(300, 1500))):
+            col = tuple(int(v) for v in cols[rng.integers(len(cols))])
+            x, y = rng.integers(0, size, 2)
+            r = int(np.clip(rng.lognormal(1.5, 0.8), 1, 60))
+            if rng.uniform() < 0.15:  # a flick: a thin curved trail
+                ang, n = rng.uniform(0, 2 * np.pi), int(rng.integers(3, 8))
+                pts = [(int(x), int(y))]
+                for _ in range(n):
+                    ang += rng.normal(0, 0.4)
+                    step = rng.uniform(10, 50)
+                    pts.append(
+                        (int(pts[-1][0] + step * np.cos(ang)), int(pts[-1][1] + step * np.sin(ang)))
+                    )
+                cv2.polylines(
+                    img, [np.array(pts, np.int32)], False, col, max(1, r // 4), cv2.LINE_AA
+                )
+            else:
+                cv2.ellipse(
+                    img,
+                    (int(x), int(y)),
+                    (r, max(1, int(r * rng.uniform(0.5, 1)))),
+                    float(rng.uniform(0, 180)),
+                    0,
+                    360,
+                    col,
+                    -1,
+                    cv2.LINE_AA,
+                )
+    elif kind == "tiles":  # square tiles with grout lines, each tile a little different
+        pitch = int(rng.integers(40, 160))
+        grout = int(rng.integers(2, 7))
+        gcol = np.clip(np.array(table.rgb2) * 255, 0, 255)
+        noise = _smooth_noise(rng, size, 64)[..., None]
+        img = (img.astype(np.float32) * (0.9 + 0.2 * noise)).clip(0, 255)
+        for y0 in range(0, size, pitch):
+            for x0 in range(0, size, pitch):
+                img[y0 : y0 + pitch, x0 : x0 + pitch] *= rng.uniform(0.9, 1.1)
+        img = img.clip(0, 255).astype(np.uint8)
+        for k in range(0, size, pitch):
+            img[k : k + grout] = gcol
+            img[:, k : k + grout] = gcol
+    elif kind == "text":  # printed sheets: lines of text in a few sizes and inks
+        ink = tuple(int(v) for v in np.clip(np.array(table.rgb2) * 255, 0, 255))
+        letters = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789 .,-/"
+        y = int(rng.integers(5, 40))
+        while y < size:
+            scale = float(rng.uniform(0.4, 2.0))
+            thick = int(rng.integers(1, 4))
+            line = "".join(rng.choice(list(letters), int(rng.integers(20, 120))))
+            font = int(
+                rng.choice(
+                    [
+                        cv2.FONT_HERSHEY_SIMPLEX,
+                        cv2.FONT_HERSHEY_DUPLEX,
+                        cv2.FONT_HERSHEY_COMPLEX,
+                        cv2.FONT_HERSHEY_PLAIN,
+                    ]
+                )
+            )
+            cv2.putText(
+                img, line, (int(rng.integers(-50, 40)), y), font, scale, ink, thick, cv2.LINE_AA
+            )
+            y += int(30 * scale + rng.integers(4, 40))
+    else:  # photo: colour noise at several scales, as a cluttered photo print
+        cols = _random_colours(rng, 4).astype(np.float32)
+        acc = np.zeros((size, size, 3), np.float32)
+        wsum = 0.0
+        for cells in (4, 16, 64, 256):
+            w = rng.uniform(0.3, 1.0)
+            idx = _smooth_noise(rng, size, cells)
+            a = cols[(idx * 3.999).astype(int)]
+            acc += w * a
+            wsum += w
+        img = (acc / wsum + rng.normal(0, 8, (size, size, 3))).clip(0, 255).astype(np.uint8)
+    return img
+
+
+def sample_busy_table(rng: np.random.Generator, size: tuple[float, float]) -> TableSpec:
+    """A random busy table top (:data:`BUSY_KINDS`), for the ``rich`` scenes."""
+    kind = str(rng.choice(BUSY_KINDS))
+    base = np.clip(rng.uniform(0.05, 0.95) + rng.normal(0, 0.12, 3), 0, 1)
+    if kind == "text":  # paper with ink
+        base = np.clip(rng.uniform(0.75, 1.0) + rng.normal(0, 0.03, 3), 0, 1)
+        second = np.clip(rng.uniform(0, 0.3) + rng.normal(0, 0.05, 3), 0, 1)
+    else:
+        second = rng.uniform(0, 1, 3)
+    return TableSpec(
+        size=size,
+        kind=kind,
+        rgb1=tuple(float(c) for c in base),
+        rgb2=tuple(float(c) for c in second),
+        texture_seed=int(rng.integers(0, 2**31)),
+        texrepeat=1.0,
+        reflectance=float(rng.uniform(0.0, 0.1)),
+        friction=float(rng.uniform(0.5, 0.9)),
+    )
 
 
 def sample_table(rng: np.random.Generator, size: tuple[float, float]) -> TableSpec:

@@ -37,6 +37,7 @@ from cablesort.errors import SpecError
 from cablesort.sim.appearance import (
     LightSpec,
     TableSpec,
+    sample_busy_table,
     sample_lights,
     sample_table,
     table_texture,
@@ -113,6 +114,14 @@ class SceneCfg:
             0 in the classic scenes.
         distractors: Inclusive range of the number of non-cable objects on the table (boxes,
             keyboard-like slabs, printed papers, rolls; :mod:`cablesort.sim.distractors`).
+        busy_table_prob: Probability of a busy table top instead (paint splatter, tiles with
+            grout, printed text, photo-like noise; :data:`cablesort.sim.appearance.BUSY_KINDS`).
+        wide_camera_prob: Probability that the camera's height and tilt are drawn from
+            ``wide_cam_height`` and ``wide_cam_tilt`` instead (closer and farther, more oblique).
+        wide_cam_height: Height range of such a camera, m.
+        wide_cam_tilt: Max tilt of such a camera, degrees.
+        sizes: Image sizes (width, height) px to draw from, one per scene (portrait and 16:9
+            as well as 4:3); empty: always ``width`` x ``height``.
     """
 
     n_cables: tuple[int, int] = (2, 5)
@@ -131,16 +140,32 @@ class SceneCfg:
     drop_gap: float = 0.003
     same_colour_prob: float = 0.0
     distractors: tuple[int, int] = (0, 0)
+    busy_table_prob: float = 0.0
+    wide_camera_prob: float = 0.0
+    wide_cam_height: tuple[float, float] = (0.3, 1.0)
+    wide_cam_tilt: float = 20.0
+    sizes: tuple[tuple[int, int], ...] = ()
 
 
 SCENE_PRESETS: dict[str, SceneCfg] = {
     "classic": SceneCfg(),
-    "rich": SceneCfg(cable=CableCfg(loop_prob=0.3), same_colour_prob=0.3, distractors=(0, 4)),
+    "rich": SceneCfg(
+        cable=CableCfg(loop_prob=0.3),
+        same_colour_prob=0.3,
+        distractors=(0, 4),
+        busy_table_prob=0.35,
+        wide_camera_prob=0.5,
+        sizes=((640, 480), (480, 640), (640, 360)),
+    ),
 }
 """Scene distributions. ``classic``: every benchmark and the shipped models' training data.
 ``rich`` adds what real piles have and ``classic`` lacks: cables that cross themselves through
-a loop (30 % of cables), scenes where two or all cables share a colour (30 %), and 0-4 objects
-on the table that are not cables."""
+a loop (30 % of cables), scenes where two or all cables share a colour (30 %), 0-4 objects on
+the table that are not cables, busy table tops (35 %), cameras 0.3-1.0 m high tilted up to 20°
+(50 %) and portrait and 16:9 images as well as 4:3 (one in three each). At 640 px wide the
+scene sizes give cables 5-11 px wide (classic) and up to about 25 px (rich's closest cameras).
+All of these draw from their own random stream, so ``rich`` leaves a scene's cables, colours,
+table and lights as ``classic`` draws them wherever its kinds add nothing."""
 
 
 @dataclass(frozen=True)
@@ -353,31 +378,44 @@ def sample_scene(seed: int, cfg: SceneCfg | None = None) -> SceneSpec:
     tilt_dir = rng.uniform(0, 2 * np.pi)
     h = rng.uniform(*cfg.cam_height)
     target = np.r_[rng.uniform(-0.02, 0.02, 2), 0.0]
-    eye = target + h * np.array(
-        [np.sin(tilt) * np.cos(tilt_dir), np.sin(tilt) * np.sin(tilt_dir), np.cos(tilt)]
-    )
     yaw = np.deg2rad(rng.uniform(-cfg.cam_yaw, cfg.cam_yaw))
-    camera = CameraSpec(
-        width=cfg.width,
-        height=cfg.height,
-        fovy=float(rng.uniform(*cfg.fovy)),
-        pos=eye,
-        R=look_at(eye, target, yaw),
-        exposure=float(rng.uniform(*cfg.exposure)),
-        gamma=float(rng.uniform(*cfg.gamma)),
-        noise_std=float(rng.uniform(*cfg.noise_std)),
-    )
+    fovy = float(rng.uniform(*cfg.fovy))
+    sensor = [float(rng.uniform(*r)) for r in (cfg.exposure, cfg.gamma, cfg.noise_std)]
     things: tuple[DistractorSpec, ...] = ()
     if cfg.distractors[1] > 0:
         k = int(extra.integers(cfg.distractors[0], cfg.distractors[1] + 1))
         xy = np.concatenate([c.points[:, :2] for c in cables])
         things = sample_distractors(extra, k, xy)
+    table = sample_table(rng, cfg.table_size)
+    lights = sample_lights(rng)
+    # the later kinds (camera, image size, busy top) draw last from their stream
+    width, height = cfg.width, cfg.height
+    if cfg.wide_camera_prob > 0 and extra.uniform() < cfg.wide_camera_prob:
+        h = extra.uniform(*cfg.wide_cam_height)
+        tilt = np.deg2rad(extra.uniform(0, cfg.wide_cam_tilt))
+    if cfg.sizes:
+        width, height = cfg.sizes[int(extra.integers(len(cfg.sizes)))]
+    if cfg.busy_table_prob > 0 and extra.uniform() < cfg.busy_table_prob:
+        table = sample_busy_table(extra, cfg.table_size)
+    eye = target + h * np.array(
+        [np.sin(tilt) * np.cos(tilt_dir), np.sin(tilt) * np.sin(tilt_dir), np.cos(tilt)]
+    )
+    camera = CameraSpec(
+        width=int(width),
+        height=int(height),
+        fovy=fovy,
+        pos=eye,
+        R=look_at(eye, target, yaw),
+        exposure=sensor[0],
+        gamma=sensor[1],
+        noise_std=sensor[2],
+    )
     spec = SceneSpec(
         seed=int(seed),
         cables=tuple(cables),
-        table=sample_table(rng, cfg.table_size),
+        table=table,
         camera=camera,
-        lights=sample_lights(rng),
+        lights=lights,
         pile_radius=cfg.pile_radius,
         distractors=things,
     )
