@@ -48,6 +48,15 @@ def test_bench_real_scores_like_table2_and_keeps_going_past_a_bad_photo(tmp_path
     direct = aggregate([score_image([p.mask for p in seg.predict(rgb)], gt) for rgb, gt in truth])
     assert s["all"]["inst_miou"] == round(direct.inst_miou, 4)
     assert s["all"]["sem_iou"] == round(direct.sem_iou, 4)
+    # grouping: the same masks cut to the true foreground; never below InstmIoU
+    fg_cut = aggregate(
+        [
+            score_image([p.mask & np.logical_or.reduce(gt) for p in seg.predict(rgb)], gt)
+            for rgb, gt in truth
+        ]
+    )
+    assert s["all"]["grouping_miou"] == round(fg_cut.inst_miou, 4)
+    assert s["all"]["grouping_miou"] >= s["all"]["inst_miou"]
     assert len(list((tmp_path / "out" / "real_overlays").glob("*.jpg"))) == 2
 
 

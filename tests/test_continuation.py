@@ -51,3 +51,20 @@ def test_pieces_of_different_colours_on_one_chain_are_not_merged():
     rgb = np.zeros((H, W, 3), np.uint8)
     rgb[first], rgb[second] = (220, 40, 40), (40, 60, 220)
     assert sorted(map(sorted, merge_along_chains(rgb, [first, second]))) == [[0], [1]]
+
+
+def test_a_thin_rim_along_a_cable_joins_it_and_a_crossing_cable_does_not():
+    from cablesort.structure.continuation import absorb_slivers
+
+    body = _thick(np.array([[40, 180], [440, 180]], float), 15)
+    rim = body & ~_thick(np.array([[40, 180], [440, 180]], float), 9)  # its two 3 px edges
+    core = body & ~rim
+    under = _thick(np.array([[240, 20], [240, 340]], float), 15) & ~body  # crosses below it
+    assert absorb_slivers([core, rim, under]) == [0, 0, 2]
+    rgb = np.zeros((H, W, 3), np.uint8)
+    rgb[body | under] = (30, 30, 30)  # one colour: only the shapes tell them apart
+    groups = merge_along_chains(rgb, [core, rim, under])
+    assert sorted(map(sorted, groups)) == [[0, 1], [2]]
+    # a thin cable lying alongside a thick one, but along less than half of itself, stays
+    thin = _thick(np.array([[200, 192], [440, 300]], float), 5) & ~body
+    assert absorb_slivers([core | rim, thin]) == [0, 1]

@@ -175,3 +175,32 @@ def test_rendered_scenes_over_under_matches_ground_truth(samples):
                 n_ok += labels[st.sites[j].over] == gts[i].over
     assert n_match >= 8
     assert n_ok / n_match >= 0.9
+
+
+def test_a_figure_eight_crossing_itself_is_a_self_crossing_with_its_upper_strand():
+    """One mask, one colour: the strand drawn last (on top) keeps its shading across the
+    crossing; the lower one's line crosses the upper strand's dark edges."""
+    img = np.full((300, 300, 3), 200, np.uint8)
+    u = np.linspace(-1.6, 1.6, 600)
+    curve = np.c_[150 + 90 * (u**2 - 1), 150 + 60 * u * (u**2 - 1)]
+    first, second = curve[u < 0], curve[u >= 0]  # they cross at u = -1 and u = +1
+
+    def draw(poly):
+        cv2.polylines(img, [poly.astype(np.int32)], False, (20, 20, 20), 11)  # dark rim
+        cv2.polylines(img, [poly.astype(np.int32)], False, (60, 160, 60), 7)  # jacket
+
+    draw(first)
+    draw(second)  # on top
+    mask = np.zeros((300, 300), np.uint8)
+    cv2.polylines(mask, [curve.astype(np.int32)], False, 1, 11)
+    st = analyze(img, [mask.astype(bool)])
+    (site,) = st.sites
+    assert site.is_self and site.a == site.b == site.over == 0
+    np.testing.assert_allclose(site.uv, [150, 150], atol=5)
+    i = int(np.argmin(np.linalg.norm(second - 150, axis=1)))  # the upper strand's direction
+    t_up = second[min(i + 5, len(second) - 1)] - second[max(i - 5, 0)]
+    t_up /= np.linalg.norm(t_up)
+    assert abs(float(site.tangents[0] @ t_up)) > 0.9
+    (g,) = st.graphs
+    assert [c.role for c in g.crossings] == ["self"] and g.n_covering == 0
+    assert "occluded" not in {k for e in g.endpoints for k in [e.kind]}

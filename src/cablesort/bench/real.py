@@ -5,6 +5,9 @@ layout of the mBEST data set). Photos and label maps pair by file stem (``img7.j
 ``img7.png``). Scores as Table II (:mod:`cablesort.perception.metrics`: SemIoU, InstmIoU, F1
 matched per image), FPS of end-to-end ``predict`` at the photo's own size, per folder and
 pooled, and overlays (true | predicted) of the first ``overlays`` photos of each folder.
+A fourth score, *grouping* InstmIoU, cuts the predicted masks to the true foreground first: it
+tells how well the cables are told apart from one another, apart from where a photo's label
+puts a cable's edge (a 1 px rim on a 14 px cable is 0.13 of its IoU).
 
 Real photos are a measuring stick: never train or tune on them.
 """
@@ -95,7 +98,9 @@ def bench_real(
         overlays: Overlays drawn per folder.
 
     Returns:
-        The summary: per folder and ``all``: sem_iou, inst_miou, f1, fps, n_images.
+        The summary: per folder and ``all``: sem_iou, inst_miou, grouping_miou (InstmIoU of the
+        predicted masks cut to the true foreground: how well the cables are told apart,
+        whatever the boundary), f1, fps, n_images.
     """
     from cablesort.io import write_jpg
     from cablesort.perception.metrics import aggregate, score_image
@@ -113,11 +118,11 @@ def bench_real(
     tag = model.replace("+", "_")
     (root / "real_overlays").mkdir(exist_ok=True)
     rows, summary = [], {}
-    pooled_scores, pooled_secs = [], []
+    pooled_scores, pooled_secs, pooled_group = [], [], []
     with open(root / f"real.{tag}.jsonl", "w") as f:
         for folder, pairs in sets:
             name = folder.parent.name if folder.name == "images" else folder.name
-            scores, secs = [], []
+            scores, secs, group_scores = [], [], []
             for k, (photo, label) in enumerate(pairs):
                 row: dict[str, Any] = {"set": name, "image": photo.name}
                 try:
@@ -132,11 +137,15 @@ def bench_real(
                     continue
                 s = score_image(pred, gt)
                 scores.append(s)
+                fg = np.logical_or.reduce(gt) if gt else np.zeros(rgb.shape[:2], bool)
+                grouping = score_image([m & fg for m in pred], gt)
+                group_scores.append(grouping)
                 row.update(
                     n_true=len(gt),
                     n_pred=len(pred),
                     sem_iou=round(s.sem_iou, 4),
-                    inst_miou=round(float(np.mean(s.matched_ious)) if s.matched_ious else 1.0, 4),
+                    inst_miou=round(_miou(s), 4),
+                    grouping_miou=round(_miou(grouping), 4),
                 )
                 rows.append(row)
                 f.write(json.dumps(row) + "\n")
@@ -144,21 +153,27 @@ def bench_real(
                     tile = grid([_overlay(rgb, gt, "true"), _overlay(rgb, pred, model)], cols=2)
                     write_jpg(root / "real_overlays" / f"{name}_{photo.stem}.{tag}.jpg", tile)
             if scores:
-                summary[name] = _row(aggregate(scores), secs)
+                summary[name] = _row(aggregate(scores), secs, aggregate(group_scores))
                 pooled_scores += scores
                 pooled_secs += secs
+                pooled_group += group_scores
     if not pooled_scores:
         raise SpecError("--images", "no photo could be scored (see the rows' errors)")
-    summary["all"] = _row(aggregate(pooled_scores), pooled_secs)
+    summary["all"] = _row(aggregate(pooled_scores), pooled_secs, aggregate(pooled_group))
     summary["model"] = model
     atomic_write_json(root / f"real.{tag}.json", summary, indent=1)
     return summary
 
 
-def _row(s: Any, secs: list[float]) -> dict[str, Any]:
+def _miou(s: Any) -> float:
+    return float(np.mean(s.matched_ious)) if s.matched_ious else 1.0
+
+
+def _row(s: Any, secs: list[float], grouping: Any) -> dict[str, Any]:
     return {
         "sem_iou": round(s.sem_iou, 4),
         "inst_miou": round(s.inst_miou, 4),
+        "grouping_miou": round(grouping.inst_miou, 4),
         "f1": round(s.f1, 4),
         "fps": round(1.0 / float(np.mean(secs[1:] or secs)), 2),
         "n_images": len(secs),
@@ -167,11 +182,12 @@ def _row(s: Any, secs: list[float]) -> dict[str, Any]:
 
 def format_real(summary: dict[str, Any]) -> str:
     """One line per photo folder and the pooled row."""
-    lines = [f"real photos, {summary['model']}:   SemIoU  InstmIoU  F1     FPS    n"]
+    lines = [f"real photos, {summary['model']}:   SemIoU  InstmIoU  grouping  F1     FPS    n"]
     for k, s in summary.items():
         if isinstance(s, dict):
             lines.append(
-                f"  {k:<12} {s['sem_iou']:.3f}   {s['inst_miou']:.3f}    {s['f1']:.3f}  "
+                f"  {k:<12} {s['sem_iou']:.3f}   {s['inst_miou']:.3f}    "
+                f"{s.get('grouping_miou', float('nan')):.3f}     {s['f1']:.3f}  "
                 f"{s['fps']:5.1f}  {s['n_images']}"
             )
     return "\n".join(lines)

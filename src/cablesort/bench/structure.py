@@ -7,7 +7,10 @@ and are compared with the dataset's 3D ground truth:
 - a ground-truth crossing counts when it is *visible*: inside the image and its pixel shows the
   upper cable (a crossing buried under a third cable cannot be seen); predicted and true sites
   of the same cable pair are matched one-to-one (Hungarian) within ``match_px``;
-- ``over_under_acc``: fraction of matched sites with the right upper cable;
+- ``over_under_acc``: fraction of matched sites with the right upper cable (at a cable's
+  crossing with itself: the right upper strand, told by direction);
+- ``self_crossing_recall`` and ``self_over_under_acc``: the same for self-crossings alone
+  (``rich`` scenes have them);
 - ``grasp_valid``: fraction of *all* images whose plan has both points on the true target cable
   (pixel in its mask, and the camera ray through it passes within radius + 2 mm of its axis: a
   monocular plan cannot know how high a cable lies on the pile), nothing on top of it at either
@@ -148,6 +151,25 @@ def _check_grasp(
     return why == "ok", why, errs, errs_xy, angs
 
 
+def _strand_tangent(gt: dict[str, Any], cable: int, s: float) -> np.ndarray:
+    """Unit image direction of a true cable's centerline at arc length ``s`` (m)."""
+    uv = np.asarray(gt["cables"][cable]["centerline_uv"], float)
+    k = int(np.clip(round(s / gt["spacing"]), 1, len(uv) - 2))
+    t = uv[min(k + 2, len(uv) - 1)] - uv[max(k - 2, 0)]
+    return t / max(float(np.linalg.norm(t)), 1e-9)
+
+
+def _order_ok(site: Any, x: dict[str, Any], mapping: dict[int, int], gt: dict[str, Any]) -> bool:
+    """Whether a matched site has the true upper cable on top; at a self-crossing, whether its
+    upper strand runs along the true upper strand (closer in direction than the lower one)."""
+    if x["over"] != x["under"]:
+        return mapping.get(site.over) == x["over"]
+    t = np.asarray(site.tangents[0], float)
+    up = abs(float(t @ _strand_tangent(gt, x["over"], x["s_over"])))
+    down = abs(float(t @ _strand_tangent(gt, x["over"], x["s_under"])))
+    return up > down
+
+
 def evaluate_image(
     rgb: np.ndarray,
     pred_masks: list[np.ndarray],
@@ -179,13 +201,22 @@ def evaluate_image(
                     D[i, j] = float(np.linalg.norm(np.asarray(x["uv"]) - s.uv))
         r_, c_ = linear_sum_assignment(D)
         matches = [(int(i), int(j)) for i, j in zip(r_, c_, strict=True) if D[i, j] <= MATCH_PX]
-    ou_ok = sum(mapping.get(sites[j].over) == visible[i]["over"] for i, j in matches)
+    ou_ok = sum(_order_ok(sites[j], visible[i], mapping, gt) for i, j in matches)
+    n_self = sum(visible[i]["over"] == visible[i]["under"] for i, _ in matches)
+    self_ok = sum(
+        _order_ok(sites[j], visible[i], mapping, gt)
+        for i, j in matches
+        if visible[i]["over"] == visible[i]["under"]
+    )
     rec: dict[str, Any] = {
         "seed": gt.get("seed"),
         "n_gt_crossings": len(visible),
         "n_pred_crossings": len(sites),
         "n_matched": len(matches),
         "n_over_under_ok": int(ou_ok),
+        "n_self_gt": sum(x["over"] == x["under"] for x in visible),
+        "n_self_matched": int(n_self),
+        "n_self_ok": int(self_ok),
         "plan": plan.reason,
         "ms": round(ms, 2),
     }
@@ -283,6 +314,8 @@ def bench_structure(
             "over_under_acc": round(sum(r["n_over_under_ok"] for r in good) / tp, 4)
             if tp
             else None,
+            "self_crossing_recall": _ratio(good, "n_self_matched", "n_self_gt"),
+            "self_over_under_acc": _ratio(good, "n_self_ok", "n_self_matched"),
             "grasp_valid": round(sum(bool(r["grasp_valid"]) for r in good) / len(good), 4)
             if good
             else None,
@@ -305,6 +338,11 @@ def bench_structure(
     return summary
 
 
+def _ratio(rows: list[dict[str, Any]], num: str, den: str) -> float | None:
+    d = sum(r.get(den, 0) for r in rows)
+    return round(sum(r.get(num, 0) for r in rows) / d, 4) if d else None
+
+
 def format_structure(summary: dict[str, Any]) -> str:
     """Plain-text report with the issue's targets."""
     lines = []
@@ -314,6 +352,8 @@ def format_structure(summary: dict[str, Any]) -> str:
             ("crossing_precision", None),
             ("crossing_recall", None),
             ("over_under_acc", 0.95),
+            ("self_crossing_recall", None),
+            ("self_over_under_acc", None),
             ("grasp_valid", 0.95),
             ("plan_rate", None),
             ("grasp_err_mm", None),
@@ -326,6 +366,6 @@ def format_structure(summary: dict[str, Any]) -> str:
                 if target is None
                 else f"   (target {'<=' if k == 'ms_per_image' else '>='} {target})"
             )
-            lines.append(f"  {k:<20} {s[k]}{t}")
+            lines.append(f"  {k:<20} {s.get(k)}{t}")
         lines.append(f"  grasp outcomes       {s['grasp_outcomes']}")
     return "\n".join(lines)

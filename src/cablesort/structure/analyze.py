@@ -11,7 +11,9 @@ from cablesort.structure.centerline import CenterlineCfg, mask_pieces
 from cablesort.structure.crossings import (
     CrossingCfg,
     CrossingSite,
+    find_self_sites,
     find_sites,
+    order_self_site,
     order_site,
     reference_colour,
 )
@@ -76,6 +78,11 @@ def analyze(rgb: np.ndarray, masks: list[np.ndarray], cfg: StructureCfg | None =
     lines = [np.concatenate([p.uv for p in ps]) if ps else np.zeros((0, 2)) for ps in pieces]
     sp = cfg.centerline.spacing_px
     sites = [order_site(lab, masks, refs, widths, lines, sp, s, cfg.crossing) for s in raw]
+    for i, ps in enumerate(pieces):  # a cable crossing itself
+        sites += [
+            order_self_site(lab, refs[i], widths[i], s)
+            for s in find_self_sites(ps, i, cfg.crossing)
+        ]
     shape = rgb.shape[:2]
     graphs = [build_graph(i, pieces[i], sites, shape, widths) for i in range(len(masks))]
     return Structure(graphs, sites, masks)

@@ -7,6 +7,10 @@ do; :func:`cablesort.structure.split.split_at_junctions`), which turns each conn
 foreground into *chains*, one per cable as geometry sees it. Predicted instances lying on the
 same chain are merged when their mean colours agree (CIELAB distance below
 ``max_colour_dist``): geometry says they continue each other, colour does not object.
+
+Before that, *slivers* are absorbed (:func:`absorb_slivers`): a thin instance that runs along
+the side of a thicker one (an embedding that gives a cable's shaded or highlighted edge a
+group of its own, as on real photos of shiny jackets) joins the instance it lies against.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import numpy as np
 
 from cablesort.structure.split import SplitCfg, split_at_junctions
 
-__all__ = ["ContinuationCfg", "geometric_chains", "merge_along_chains"]
+__all__ = ["ContinuationCfg", "absorb_slivers", "geometric_chains", "merge_along_chains"]
 
 
 @dataclass(frozen=True)
@@ -30,11 +34,19 @@ class ContinuationCfg:
             8-bit Lab) are closer than this.
         min_area: Foreground pieces smaller than this (px) are left as they are.
         split: The junction pairing's settings.
+        sliver_contact: An instance is a sliver of a neighbour when at least this share of
+            its pixels lies within ``sliver_reach`` px of the neighbour ...
+        sliver_thin: ... and its thickness (90th percentile of its own distance transform)
+            is at most this fraction of the neighbour's. 0 turns sliver absorption off.
+        sliver_reach: Contact distance, px (at 640 px wide; scaled with the image width).
     """
 
     max_colour_dist: float = 30.0
     min_area: int = 800
     split: SplitCfg = SplitCfg()
+    sliver_contact: float = 0.5
+    sliver_thin: float = 0.6
+    sliver_reach: float = 3.0
 
 
 def geometric_chains(
@@ -57,6 +69,48 @@ def geometric_chains(
     return out
 
 
+def absorb_slivers(masks: list[np.ndarray], cfg: ContinuationCfg | None = None) -> list[int]:
+    """For each instance, the index of the instance it belongs to: itself, or the neighbour it
+    is a sliver of (thin, and lying mostly along that neighbour; see :class:`ContinuationCfg`).
+    Chains of slivers resolve to their final host.
+
+    Args:
+        masks: (H, W) bool instance masks.
+        cfg: Settings.
+    """
+    cfg = cfg or ContinuationCfg()
+    n = len(masks)
+    host = list(range(n))
+    if n < 2 or cfg.sliver_thin <= 0:
+        return host
+    reach = cfg.sliver_reach * max(masks[0].shape[1] / 640.0, 1.0)
+    thick = []
+    near = []  # distance to each instance, only evaluated inside the others' boxes
+    for m in masks:
+        dt = cv2.distanceTransform(m.astype(np.uint8), cv2.DIST_L2, 3)
+        thick.append(float(np.percentile(dt[m], 90)) if m.any() else 0.0)
+        near.append(cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3) <= reach)
+    for i, m in enumerate(masks):
+        area = int(m.sum())
+        if not area:
+            continue
+        best, best_share = -1, cfg.sliver_contact
+        for j in range(n):
+            if j == i or thick[i] > cfg.sliver_thin * thick[j]:
+                continue
+            share = float(near[j][m].mean())
+            if share >= best_share:
+                best, best_share = j, share
+        if best >= 0:
+            host[i] = best
+    for i in range(n):  # follow chains (a sliver of a sliver); thickness order breaks cycles
+        seen = {i}
+        while host[host[i]] != host[i] and host[host[i]] not in seen:
+            seen.add(host[i])
+            host[i] = host[host[i]]
+    return host
+
+
 def merge_along_chains(
     rgb: np.ndarray, masks: list[np.ndarray], cfg: ContinuationCfg | None = None
 ) -> list[list[int]]:
@@ -71,6 +125,8 @@ def merge_along_chains(
     cfg = cfg or ContinuationCfg()
     if len(masks) < 2:
         return [[i] for i in range(len(masks))]
+    host = absorb_slivers(masks, cfg)
+    parent = list(host)
     owner = np.zeros(masks[0].shape, np.int32)
     for k, c in enumerate(geometric_chains(masks, cfg)):
         owner[c] = k + 1
@@ -81,7 +137,6 @@ def merge_along_chains(
         v = v[v > 0]
         chain.append(int(np.bincount(v).argmax()) if v.size else -1 - i)
         colour.append(lab[m.ravel()].mean(axis=0) if m.any() else np.zeros(3))
-    parent = list(range(len(masks)))
 
     def root(i: int) -> int:
         while parent[i] != i:
@@ -90,6 +145,8 @@ def merge_along_chains(
 
     for i in range(len(masks)):
         for j in range(i + 1, len(masks)):
+            if host[i] != i or host[j] != j:
+                continue  # slivers go with their host
             if chain[i] == chain[j] and np.linalg.norm(colour[i] - colour[j]) < cfg.max_colour_dist:
                 parent[root(j)] = root(i)
     groups: dict[int, list[int]] = {}

@@ -11,6 +11,12 @@ combines three cues, each in [-1, 1] (positive: instance ``a`` is on top):
   colour of its mask away from crossings); the pixel there shows the upper cable;
 - *colour variation*: the mean colour deviation from the reference along each cable's line
   through the site; it stays low for the upper cable and jumps for the lower one.
+
+A cable that loops over itself crosses *itself* (:func:`find_self_sites`): where its traced
+centerline passes one of its own skeleton junctions twice, the two passes are the two strands.
+Only the third cue can tell them apart (one mask, one reference colour): along the upper
+strand the colour stays the jacket's; along the lower one the line crosses the upper strand's
+shaded edges and its shadow (:func:`order_self_site`).
 """
 
 from __future__ import annotations
@@ -22,7 +28,15 @@ from scipy.spatial import cKDTree
 
 from cablesort.structure.centerline import Piece
 
-__all__ = ["CrossingCfg", "CrossingSite", "find_sites", "order_site", "reference_colour"]
+__all__ = [
+    "CrossingCfg",
+    "CrossingSite",
+    "find_sites",
+    "find_self_sites",
+    "order_site",
+    "order_self_site",
+    "reference_colour",
+]
 
 
 @dataclass(frozen=True)
@@ -42,7 +56,7 @@ class CrossingCfg:
 
 @dataclass(frozen=True)
 class CrossingSite:
-    """A crossing of instances ``a`` < ``b``.
+    """A crossing of instances ``a`` < ``b``, or of one instance with itself (``a == b``).
 
     Attributes:
         uv: (2,) pixel location.
@@ -52,7 +66,8 @@ class CrossingSite:
         under: Instance below.
         confidence: |combined score| in [0, 1].
         cues: The three cue values (positive favours ``a`` on top).
-        tangents: (2, 2) unit image directions of ``a`` and ``b`` at the site.
+        tangents: (2, 2) unit image directions of ``a`` and ``b`` at the site; at a
+            self-crossing, of the upper strand (row 0) and the lower one.
     """
 
     uv: np.ndarray
@@ -67,6 +82,11 @@ class CrossingSite:
     def other(self, i: int) -> int:
         """The instance crossing ``i`` here."""
         return self.b if i == self.a else self.a
+
+    @property
+    def is_self(self) -> bool:
+        """A cable crossing itself."""
+        return self.a == self.b
 
 
 def _points(pieces: list[Piece]) -> tuple[np.ndarray, np.ndarray]:
@@ -158,6 +178,75 @@ def find_sites(
                     found[dup] = (0.5 * (found[dup][0] + uv), found[dup][1])
             sites += [(uv, a, b, tans) for uv, tans in found]
     return sites
+
+
+def find_self_sites(
+    pieces: list[Piece], i: int, cfg: CrossingCfg | None = None
+) -> list[tuple[np.ndarray, int, int, np.ndarray]]:
+    """Self-crossings of instance ``i``: skeleton junctions its traced centerline passes twice
+    (the tracer goes straight through a junction, so a loop's polyline runs through its own
+    crossing), with the two passes transverse (>= ``min_angle_deg``).
+
+    Returns:
+        (uv (2,), i, i, tangents (2, 2): first pass, second pass) per site.
+    """
+    cfg = cfg or CrossingCfg()
+    sin_min = np.sin(np.deg2rad(cfg.min_angle_deg))
+    out = []
+    for piece in pieces:
+        uv, w = piece.uv, max(piece.width_px, 2.0)
+        if len(uv) < 8 or not len(piece.junctions):
+            continue
+        step = float(np.median(np.linalg.norm(np.diff(uv, axis=0), axis=1))) or 1.0
+        for j in piece.junctions:
+            near = np.nonzero(np.linalg.norm(uv - j, axis=1) <= 0.75 * w + 3.0)[0]
+            if len(near) < 2:
+                continue
+            runs = np.split(near, np.nonzero(np.diff(near) > 2 + (1.5 * w + 6) / step)[0] + 1)
+            if len(runs) != 2:
+                continue
+            tans = []
+            for run in runs:
+                mid = int(run[len(run) // 2])
+                k = max(2, int(round(1.5 * w / step)))
+                t = uv[min(mid + k, len(uv) - 1)] - uv[max(mid - k, 0)]
+                tans.append(t / max(float(np.linalg.norm(t)), 1e-9))
+            if abs(tans[0][0] * tans[1][1] - tans[0][1] * tans[1][0]) < sin_min:
+                continue
+            out.append((np.asarray(j, float), i, i, np.stack(tans)))
+    return out
+
+
+def order_self_site(
+    lab: np.ndarray,
+    ref: np.ndarray,
+    width: float,
+    site: tuple[np.ndarray, int, int, np.ndarray],
+) -> CrossingSite:
+    """Decide which strand of a self-crossing is on top by the colour-variation cue.
+
+    Args:
+        lab: (H, W, 3) image in CIE Lab (float).
+        ref: The instance's reference Lab colour.
+        width: Its mask width, px.
+        site: A site from :func:`find_self_sites`.
+
+    Returns:
+        The site with ``a == b == over == under`` and ``tangents`` ordered upper strand first;
+        ``cues["colour_variation"]`` > 0 when the first pass is the upper one.
+    """
+    uv, i, _, tans = site
+    sin = max(abs(tans[0, 0] * tans[1, 1] - tans[0, 1] * tans[1, 0]), 0.3)
+    half = width / sin + 3.0
+    var = [
+        float(np.linalg.norm(_colours(lab, _line_samples(uv, t, half)) - ref, axis=1).mean())
+        for t in tans
+    ]
+    cue = (var[1] - var[0]) / (var[0] + var[1] + 1e-6)
+    order = tans if cue >= 0 else tans[::-1]
+    return CrossingSite(
+        uv, i, i, i, i, float(min(abs(cue), 1.0)), {"colour_variation": cue}, np.array(order)
+    )
 
 
 def _cluster(points: np.ndarray, link: float) -> list[np.ndarray]:

@@ -30,7 +30,7 @@ class CrossingRef:
 
     site: int
     other: int
-    role: str  # "over" | "under"
+    role: str  # "over" | "under" | "self" (the cable crosses itself there)
     uv: np.ndarray
 
 
@@ -138,11 +138,13 @@ def build_graph(
     h, w = shape
     width = max((p.width_px for p in pieces), default=0.0)
     refs = [
-        CrossingRef(k, s.other(i), "over" if s.over == i else "under", s.uv)
+        CrossingRef(
+            k, s.other(i), "self" if s.is_self else "over" if s.over == i else "under", s.uv
+        )
         for k, s in enumerate(sites)
         if i in (s.a, s.b)
     ]
-    under = [s for s in sites if s.under == i]
+    under = [s for s in sites if s.under == i and not s.is_self]
 
     def end_kind(p: np.ndarray) -> str:
         for s in under:
