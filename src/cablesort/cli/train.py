@@ -49,6 +49,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "motion blur, JPEG)",
     )
     p.add_argument(
+        "--grey",
+        type=float,
+        default=0.1,
+        help="fastseg, with --photo-aug: probability of a monochrome image (default 0.1)",
+    )
+    p.add_argument(
         "--zoom",
         type=float,
         default=1.0,
@@ -144,6 +150,8 @@ def run(a: argparse.Namespace) -> None:
         raise CableSortError("--photo-aug: fastseg only")
     if a.zoom != 1.0 and (a.model != "fastseg" or not 1.0 <= a.zoom <= 4.0):
         raise CableSortError("--zoom: fastseg only, in [1, 4]")
+    if a.grey != 0.1 and (not a.photo_aug or not 0.0 <= a.grey <= 1.0):
+        raise CableSortError("--grey: with --photo-aug, in [0, 1]")
     adapter = make_adapter(a.model, model_cfg, fg_loss=a.fg_loss)
     cfg = TrainCfg(
         steps=a.steps,
@@ -154,6 +162,7 @@ def run(a: argparse.Namespace) -> None:
         device=a.device,
         photo_aug=a.photo_aug,
         zoom=a.zoom,
+        grey=a.grey,
     )
     log = train_model(adapter, a.data, a.out, cfg, init=a.init)
     print(f"trained to step {log.get('step')}: {log} -> {a.out}/best.pt, {a.out}/last.pt")

@@ -19,12 +19,12 @@ def coco_labels(anns: list[dict[str, Any]], shape: tuple[int, int]) -> np.ndarra
     return label_image([i.mask for i in instances_from_coco(anns)], shape) + 1
 
 
-def photo_augment(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def photo_augment(x: np.ndarray, rng: np.random.Generator, grey: float = 0.1) -> np.ndarray:
     """Changes a real camera or photo brings that the renderer's randomisation does not, on a
-    float (H, W, 3) image in 0–255, before the read noise: a monochrome camera (p 0.1),
+    float (H, W, 3) image in 0–255, before the read noise: a monochrome camera (p ``grey``),
     exposure × 0.4–1.9 (p 0.15), a 3–9 px motion blur at a random angle (p 0.1). JPEG comes
     last, in :func:`augment`."""
-    if rng.uniform() < 0.1:
+    if rng.uniform() < grey:
         g = cv2.cvtColor(x.astype(np.float32), cv2.COLOR_RGB2GRAY)
         x = cv2.cvtColor(g, cv2.COLOR_GRAY2RGB)
     if rng.uniform() < 0.15:
@@ -40,7 +40,11 @@ def photo_augment(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 
 def augment(
-    rgb: np.ndarray, lab: np.ndarray, rng: np.random.Generator, photo: bool = False
+    rgb: np.ndarray,
+    lab: np.ndarray,
+    rng: np.random.Generator,
+    photo: bool = False,
+    grey: float = 0.1,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One training augmentation of an image and its label image, for every trained model.
 
@@ -52,6 +56,7 @@ def augment(
         lab: (H, W) int label image (flipped with the image, otherwise untouched).
         rng: Random generator.
         photo: Add what real photos bring beyond the renderer's range.
+        grey: With ``photo``, the probability of a monochrome image.
 
     Returns:
         (augmented (H, W, 3) uint8 image, its (H, W) labels).
@@ -65,7 +70,7 @@ def augment(
     if rng.uniform() < 0.3:
         x = cv2.GaussianBlur(x, (3, 3), rng.uniform(0.3, 1.0))
     if photo:
-        x = photo_augment(x, rng)
+        x = photo_augment(x, rng, grey)
     x += rng.normal(0, rng.uniform(0, 6), x.shape)
     out = np.clip(x, 0, 255).astype(np.uint8)
     if photo and rng.uniform() < 0.3:  # JPEG at quality 20-90, last as in a camera

@@ -76,6 +76,10 @@ class FastSegCfg:
         split_rejoin: With ``post.split_junctions``: parts of a split mask whose mean
             embeddings lie closer than this rejoin (one cable whose loop an occluder broke
             looks like two crossing cables; 0 = parts never rejoin).
+        geo_merge: Last, merge fragments of one cable by geometry: slivers along a cable's
+            edge join it, and instances on one straight-through chain of the foreground's
+            skeleton whose colours agree merge (:func:`cablesort.perception.segmenter.
+            merge_fragments`; what ``fastseg+geo`` adds to a checkpoint without it).
     """
 
     width: int = 640
@@ -94,6 +98,7 @@ class FastSegCfg:
     group_radius: float = 0.0
     max_half_width: float = 0.0
     split_rejoin: float = 0.0
+    geo_merge: bool = False
     post: PostFilterCfg = field(default_factory=lambda: PostFilterCfg(min_score=0.5, min_area=60))
 
 
@@ -359,7 +364,12 @@ class FastSeg:
     def predict(self, rgb: np.ndarray) -> list[Instance]:
         """Instances of an (H, W, 3) uint8 RGB image of any size."""
         fg, emb = self.raw(rgb)
-        return instances_from_outputs(fg, emb, self.cfg)
+        inst = instances_from_outputs(fg, emb, self.cfg)
+        if self.cfg.geo_merge:
+            from cablesort.perception.segmenter import merge_fragments
+
+            inst = merge_fragments(rgb, inst)
+        return inst
 
 
 def merge_centres(C: np.ndarray, n: np.ndarray, dist: float) -> np.ndarray:

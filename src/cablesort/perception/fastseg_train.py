@@ -42,6 +42,7 @@ def fastseg_batch(
     crop: int = 0,
     photo: bool = False,
     zoom: float = 1.0,
+    grey: float = 0.1,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Images (B, 3, h, w), full-resolution labels (B, h, w), half-resolution labels.
 
@@ -51,7 +52,7 @@ def fastseg_batch(
     for path, anns, _ in items:
         rgb = read_rgb(path)
         lab = coco_labels(anns, rgb.shape[:2])
-        rgb, lab = augment(rgb, lab, rng, photo)
+        rgb, lab = augment(rgb, lab, rng, photo, grey)
         size = net_size(*rgb.shape[:2], cfg.width)
         if size != rgb.shape[:2]:
             rgb = cv2.resize(rgb, (size[1], size[0]), interpolation=cv2.INTER_AREA)
@@ -146,7 +147,9 @@ class FastSegAdapter:
         dev = next(self.net.parameters()).device
         x, y, y_half = (
             t.to(dev)
-            for t in fastseg_batch(items, self.cfg, rng, cfg.crop, cfg.photo_aug, cfg.zoom)
+            for t in fastseg_batch(
+                items, self.cfg, rng, cfg.crop, cfg.photo_aug, cfg.zoom, cfg.grey
+            )
         )
         fg_logit, emb = self.net(x)
         loss, fl, disc = fastseg_loss(fg_logit, emb, y, y_half, self.cfg, self.fg_loss)

@@ -133,18 +133,32 @@ class GeometricMerge:
 
     def predict(self, rgb: np.ndarray) -> list[Instance]:
         """Instances of an (H, W, 3) uint8 RGB image, fragments of one cable merged."""
-        from cablesort.structure.continuation import merge_along_chains
+        return merge_fragments(rgb, self.inner.predict(rgb), self.cfg)
 
-        inst = self.inner.predict(rgb)
-        groups = merge_along_chains(rgb, [i.mask for i in inst], self.cfg)
-        return [
-            Instance(
-                np.logical_or.reduce([inst[k].mask for k in g]),
-                max(inst[k].score for k in g),
-                inst[g[0]].label,
-            )
-            for g in groups
-        ]
+
+def merge_fragments(
+    rgb: np.ndarray, inst: list[Instance], cfg: object | None = None
+) -> list[Instance]:
+    """``inst`` with the fragments of one cable merged (slivers and straight-through chains
+    whose colours agree: :func:`cablesort.structure.continuation.merge_along_chains`); a
+    merged instance keeps the highest score of its parts.
+
+    Args:
+        rgb: (H, W, 3) uint8 image the instances are of.
+        inst: Instances.
+        cfg: A :class:`cablesort.structure.continuation.ContinuationCfg` (default settings).
+    """
+    from cablesort.structure.continuation import merge_along_chains
+
+    groups = merge_along_chains(rgb, [i.mask for i in inst], cfg)
+    return [
+        Instance(
+            np.logical_or.reduce([inst[k].mask for k in g]),
+            max(inst[k].score for k in g),
+            inst[g[0]].label,
+        )
+        for g in groups
+    ]
 
 
 WRAPPERS = {"split": JunctionSplit, "geo": GeometricMerge}

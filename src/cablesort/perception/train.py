@@ -68,6 +68,7 @@ class TrainCfg:
         zoom: fastseg: half of the images are enlarged by a factor drawn in [1, zoom] before
             cropping (cables up to ``zoom`` times wider than the renderer's 5-11 px; a
             closer camera or a photo of thick cables). 1: off.
+        grey: fastseg, with ``photo_aug``: the probability of a monochrome image.
     """
 
     steps: int = 2000
@@ -83,6 +84,7 @@ class TrainCfg:
     device: str = "cpu"
     photo_aug: bool = False
     zoom: float = 1.0
+    grey: float = 0.1
 
 
 def torch_device(name: str) -> torch.device:
@@ -218,6 +220,8 @@ def train_model(
         meta["photo_aug"] = True
     if cfg.zoom > 1:
         meta["zoom"] = cfg.zoom
+    if cfg.photo_aug and cfg.grey != 0.1:
+        meta["grey"] = cfg.grey
     last = run / "last.pt"
     if init is not None and not last.is_file():
         fresh = init_weights(net, init)

@@ -2,7 +2,7 @@
 
 The network runs once per hold-out image; the settings (foreground threshold, grouping radius,
 centre merge distance, core threshold, smallest piece, smallest instance, splitting masks at
-skeleton junctions) are chosen by
+skeleton junctions, merging fragments by geometry) are chosen by
 coordinate descent over a grid (each setting in turn, the others held, two sweeps), scored from
 the cached outputs by the mean of the three Table II quality metrics (InstmIoU, SemIoU, F1:
 InstmIoU alone ignores false-positive instances, which the planner cannot), and the best is
@@ -20,7 +20,7 @@ from cablesort.io import read_rgb
 from cablesort.perception.fastseg import FastSeg, instances_from_outputs
 from cablesort.perception.instance import instances_from_coco
 from cablesort.perception.metrics import SegScores, aggregate, score_image
-from cablesort.perception.segmenter import PostFilterCfg
+from cablesort.perception.segmenter import PostFilterCfg, merge_fragments
 
 __all__ = ["DEFAULT_GRID", "objective", "tune_fastseg"]
 
@@ -34,6 +34,7 @@ DEFAULT_GRID: dict[str, tuple[float, ...]] = {
     "max_half_width": (0.0, 8.0, 12.0),
     "split_junctions": (0.0, 1.0),
     "split_rejoin": (0.0, 0.5, 0.8),
+    "geo_merge": (0.0, 1.0),
 }
 
 
@@ -66,7 +67,7 @@ def tune_fastseg(
     for path, anns, _ in hold:
         rgb = read_rgb(path)
         fg, emb = seg.raw(rgb)
-        cache.append((fg, emb, [g.mask for g in instances_from_coco(anns)]))
+        cache.append((rgb, fg, emb, [g.mask for g in instances_from_coco(anns)]))
 
     def make(p: dict[str, float]):
         return replace(
@@ -78,6 +79,7 @@ def tune_fastseg(
             group_radius=p["group_radius"],
             max_half_width=p["max_half_width"],
             split_rejoin=p["split_rejoin"],
+            geo_merge=bool(p["geo_merge"]),
             post=PostFilterCfg(
                 seg.cfg.post.min_score,
                 int(p["min_area"]),
@@ -86,12 +88,16 @@ def tune_fastseg(
             ),
         )
 
+    def predict(rgb, fg, emb, cfg):
+        inst = instances_from_outputs(fg, emb, cfg)
+        return merge_fragments(rgb, inst) if cfg.geo_merge else inst
+
     def score(p: dict[str, float]):
         cfg = make(p)
         return aggregate(
             [
-                score_image([i.mask for i in instances_from_outputs(fg, emb, cfg)], gt)
-                for fg, emb, gt in cache
+                score_image([i.mask for i in predict(rgb, fg, emb, cfg)], gt)
+                for rgb, fg, emb, gt in cache
             ]
         )
 
@@ -106,6 +112,7 @@ def tune_fastseg(
         "max_half_width": c.max_half_width,
         "split_junctions": float(c.post.split_junctions),
         "split_rejoin": c.split_rejoin,
+        "geo_merge": float(c.geo_merge),
     }
 
     a = score(cur)

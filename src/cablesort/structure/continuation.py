@@ -84,21 +84,36 @@ def absorb_slivers(masks: list[np.ndarray], cfg: ContinuationCfg | None = None) 
     if n < 2 or cfg.sliver_thin <= 0:
         return host
     reach = cfg.sliver_reach * max(masks[0].shape[1] / 640.0, 1.0)
-    thick = []
-    near = []  # distance to each instance, only evaluated inside the others' boxes
-    for m in masks:
-        dt = cv2.distanceTransform(m.astype(np.uint8), cv2.DIST_L2, 3)
-        thick.append(float(np.percentile(dt[m], 90)) if m.any() else 0.0)
-        near.append(cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3) <= reach)
-    for i, m in enumerate(masks):
-        area = int(m.sum())
-        if not area:
+    pad = int(np.ceil(reach)) + 2
+    boxes, thick = [], []
+    for m in masks:  # thickness and box of each, on its own crop
+        rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+        if not len(rows):
+            boxes.append(None)
+            thick.append(0.0)
             continue
+        r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        boxes.append((r0, r1, c0, c1))
+        crop = np.pad(m[r0:r1, c0:c1], 1).astype(np.uint8)
+        dt = cv2.distanceTransform(crop, cv2.DIST_L2, 3)
+        thick.append(float(np.percentile(dt[crop > 0], 90)))
+    for i, m in enumerate(masks):
+        if boxes[i] is None:
+            continue
+        r0, r1, c0, c1 = boxes[i]
+        r0, c0 = max(r0 - pad, 0), max(c0 - pad, 0)
+        r1, c1 = min(r1 + pad, m.shape[0]), min(c1 + pad, m.shape[1])
+        own = m[r0:r1, c0:c1]
         best, best_share = -1, cfg.sliver_contact
         for j in range(n):
-            if j == i or thick[i] > cfg.sliver_thin * thick[j]:
+            if j == i or boxes[j] is None or thick[i] > cfg.sliver_thin * thick[j]:
                 continue
-            share = float(near[j][m].mean())
+            bj = boxes[j]
+            if bj[0] >= r1 or bj[1] <= r0 or bj[2] >= c1 or bj[3] <= c0:
+                continue  # too far apart to touch
+            other = masks[j][r0:r1, c0:c1]
+            dist = cv2.distanceTransform((~other).astype(np.uint8), cv2.DIST_L2, 3)
+            share = float((dist[own] <= reach).mean())
             if share >= best_share:
                 best, best_share = j, share
         if best >= 0:
