@@ -3,6 +3,7 @@ HTML, and refuses a folder with nothing to report."""
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -19,6 +20,9 @@ def test_the_report_of_the_committed_results(tmp_path):
     text = md.read_text()
     for section in ("Table I", "Table II", "Table III", "Where trials fail", "Hardware"):
         assert f"## {section}" in text
+    assert "## Segmentation under photo-like changes" in text
+    grey = json.loads((RESULTS / "robustness.fastseg.json").read_text())["grey"]["inst_miou"]
+    assert f"{grey:.3f}" in text  # the greyscale row, read from its file
     assert "0.82" in text  # the paper's eagle-claw grasp rate sits beside ours
     for link in re.findall(r"\]\((r_assets/[^)]+)\)", text):
         assert (tmp_path / link).stat().st_size > 1000  # every picture it links exists

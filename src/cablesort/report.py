@@ -3,11 +3,12 @@ HTML report.
 
 It reads the benches' summaries (``table1*.summary.json``, ``table2.summary.json``,
 ``table3*.summary.json``, ``table4.summary.json``, ``table4.episodes.summary.json``,
-``sim_speed*.json``), their row files for the failure chart and the force traces, and the
-pictures in ``DIR/fig3`` and ``DIR/fig4``. Each table puts the paper's numbers beside ours with
-95 % Wilson intervals. The Markdown links its pictures from ``<out stem>_assets/``; the HTML
-carries them inline (base64), so it can be mailed as one file. Nothing is recomputed: a report
-of a results folder says what its files say.
+``robustness.*.json``, ``real.*.json``, ``sim_speed*.json``), their row files for the
+failure chart and the force traces, and the pictures in ``DIR/fig3`` and ``DIR/fig4``. Each
+table puts the paper's numbers beside ours with 95 % Wilson intervals. The Markdown links its
+pictures from ``<out stem>_assets/``; the HTML carries them inline (base64), so it can be
+mailed as one file. Nothing is recomputed: a report of a results folder says what its files
+say.
 """
 
 from __future__ import annotations
@@ -229,6 +230,51 @@ def _table2(rep: Report, root: Path) -> None:
             ]
         )
     rep.table(["model", "SemIoU", "InstmIoU", "F1", "mask AP", "FPS", "hardware"], rows)
+
+
+def _segmentation_extra(rep: Report, root: Path) -> None:
+    """Robustness to photo-like changes (``robustness.<model>.json``) and real photos
+    (``real.<model>.json``): InstmIoU per change, and per photo folder."""
+    rob = sorted(root.glob("robustness.*.json"))
+    if rob:
+        rep.h("Segmentation under photo-like changes (InstmIoU)")
+        rep.p("`cablesort bench robustness`: the validation images put through one change each.")
+        loaded = [(p.stem.split(".", 1)[1], _load(p) or {}) for p in rob]
+        changes = sorted({k for _, d in loaded for k, v in d.items() if isinstance(v, dict)})
+        changes.sort(key=lambda k: (k != "clean", k != "grey", k))
+        rows = [
+            [name, *(_num((d.get(k) or {}).get("inst_miou"), ".3f") for k in changes)]
+            for name, d in loaded
+        ]
+        rep.table(["model", *changes], rows)
+    real = sorted(root.glob("real.*.json"))
+    if real:
+        rep.h("Real photos")
+        rep.p(
+            "`cablesort bench real`: InstmIoU / SemIoU / F1 per photo folder, and grouping "
+            "InstmIoU (predicted masks cut to the true foreground: telling cables apart, "
+            "whatever the boundary). The photos are not part of this folder."
+        )
+        rows = []
+        for p in real:
+            d = _load(p) or {}
+            for k, v in d.items():
+                if isinstance(v, dict):
+                    rows.append(
+                        [
+                            str(d.get("model", p.stem)),
+                            k,
+                            _num(v.get("inst_miou"), ".3f"),
+                            _num(v.get("sem_iou"), ".3f"),
+                            _num(v.get("f1"), ".3f"),
+                            _num(v.get("grouping_miou"), ".3f"),
+                            _num(v.get("fps"), ".1f"),
+                            str(v.get("n_images", "")),
+                        ]
+                    )
+        rep.table(
+            ["model", "folder", "InstmIoU", "SemIoU", "F1", "grouping", "FPS", "photos"], rows
+        )
 
 
 def _table3(rep: Report, root: Path) -> list[tuple[str, dict[str, int]]]:
@@ -538,6 +584,7 @@ def build_report(
     )
     bars = _table1(rep, root)
     _table2(rep, root)
+    _segmentation_extra(rep, root)
     bars += _table3(rep, root)
     bars += _table4(rep, root)
     if not rep.blocks[1:]:
