@@ -46,7 +46,7 @@ def _label8(img: np.ndarray) -> tuple[np.ndarray, int]:
 
 def _fill_small_holes(mask: np.ndarray, max_area: int) -> np.ndarray:
     """``mask`` (bool) with its holes of up to ``max_area`` px (contour area) filled."""
-    u8 = mask.astype(np.uint8)
+    u8 = np.ascontiguousarray(mask, dtype=np.uint8)  # COCO-decoded masks are Fortran-ordered
     contours, hier = cv2.findContours(u8, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
     if hier is None:
         return mask
