@@ -147,7 +147,7 @@ def test_a_real_merged_crossing_is_split():
 def test_masks_in_fortran_order_with_small_holes_split_as_c_order_ones():
     """pycocotools decodes masks in Fortran order; hole filling must take them too."""
     x = line_mask((40, 40), (280, 200)) | line_mask((40, 200), (280, 40))
-    x[118:121, 60:63] = False  # a 9 px hole, filled before skeletonising
+    x[79:82, 99:102] = False  # a 9 px hole inside one line, filled before skeletonising
     parts_c = split_at_junctions(x)
     parts_f = split_at_junctions(np.asfortranarray(x))
     assert len(parts_c) == len(parts_f) == 2
