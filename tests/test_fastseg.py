@@ -511,3 +511,27 @@ def test_zoom_enlarges_cables_in_the_training_batch(tiny_data):
     assert 6 <= wide <= len(zoomed) - 6
     x, _, _ = fastseg_batch(items[:1], cfg, np.random.default_rng(3), crop=320, zoom=3.0)
     assert tuple(x.shape) == (1, 3, 320, 320)
+
+
+def test_geo_merge_is_a_setting_that_travels_in_the_checkpoint(samples, tmp_path, monkeypatch):
+    from dataclasses import asdict
+
+    import cablesort.perception.segmenter as segmod
+    from cablesort.perception.fastseg import cfg_from_dict
+    from cablesort.perception.segmenter import get_segmenter
+
+    seg = get_segmenter("fastseg")
+    assert cfg_from_dict(asdict(replace(seg.cfg, geo_merge=True))).geo_merge is True
+    old = asdict(seg.cfg)
+    old.pop("geo_merge")  # a checkpoint written before the setting existed loads without it
+    assert cfg_from_dict(old).geo_merge is False
+    calls = []
+
+    def spy(rgb, inst, cfg=None):
+        calls.append(len(inst))
+        return inst[:1]
+
+    monkeypatch.setattr(segmod, "merge_fragments", spy)
+    plain = seg.predict(samples[5].rgb)
+    merged = FastSeg(seg.net, replace(seg.cfg, geo_merge=True), seg.meta).predict(samples[5].rgb)
+    assert calls == [len(plain)] and len(merged) == 1  # only the merging checkpoint merges
