@@ -79,6 +79,12 @@ def test_tiny_training_lowers_the_loss_and_checkpoints_round_trip(tiny_data):
         )
 
     assert best["inst_miou"] == pytest.approx(scored(tuned, items[-1:]).inst_miou, abs=1e-4)
+    # a folder of hold-out images only: all of it is scored
+    best_all = tune_fastseg(run / "best.pt", tiny_data / "ds", run / "tuned_all.pt", 1.0, grid)
+    assert FastSeg.from_checkpoint(run / "tuned_all.pt").meta["tuned_on"] == [3, 11]
+    assert best_all["inst_miou"] == pytest.approx(
+        scored(FastSeg.from_checkpoint(run / "tuned_all.pt"), items).inst_miou, abs=1e-4
+    )
     # Table II on the same tiny set: every metric present and in range
     from cablesort.bench.table2 import bench_table2
 

@@ -15,7 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from cablesort.dataset.reader import split_holdout
+from cablesort.dataset.reader import load_training_dir, split_holdout
 from cablesort.io import read_rgb
 from cablesort.perception.fastseg import FastSeg, instances_from_outputs
 from cablesort.perception.instance import instances_from_coco
@@ -52,7 +52,8 @@ def tune_fastseg(
     grid: dict[str, tuple[float, ...]] | None = None,
     limit: int | None = None,
 ) -> dict[str, Any]:
-    """Choose fastseg's post-processing on the last ``val_frac`` of a *training* folder.
+    """Choose fastseg's post-processing on the last ``val_frac`` of a *training* folder (1: all
+    of it, a folder of hold-out images written on their own).
 
     Writes the checkpoint with the best settings to ``out``; returns the best settings with
     their hold-out scores.
@@ -61,7 +62,10 @@ def tune_fastseg(
         SpecError: a CableSort folder of validation/benchmark seeds (>= 9000).
     """
     grid = grid or DEFAULT_GRID
-    hold = split_holdout(data, val_frac)[1][:limit]  # the hold-out training validated on
+    if val_frac >= 1.0:  # a folder of hold-out images only
+        hold = load_training_dir(data)[:limit]
+    else:
+        hold = split_holdout(data, val_frac)[1][:limit]  # the hold-out training validated on
     seg = FastSeg.from_checkpoint(checkpoint)
     cache = []
     for path, anns, _ in hold:
