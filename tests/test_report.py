@@ -23,6 +23,8 @@ def test_the_report_of_the_committed_results(tmp_path):
     assert "## Segmentation under photo-like changes" in text
     grey = json.loads((RESULTS / "robustness.fastseg.json").read_text())["grey"]["inst_miou"]
     assert f"{grey:.3f}" in text  # the greyscale row, read from its file
+    real = json.loads((RESULTS / "real" / "real.fastseg_geo.json").read_text())["S1"]
+    assert "## Real photos" in text and f"{real['grouping_miou']:.3f}" in text
     assert "0.82" in text  # the paper's eagle-claw grasp rate sits beside ours
     for link in re.findall(r"\]\((r_assets/[^)]+)\)", text):
         assert (tmp_path / link).stat().st_size > 1000  # every picture it links exists

@@ -3,7 +3,7 @@ HTML report.
 
 It reads the benches' summaries (``table1*.summary.json``, ``table2.summary.json``,
 ``table3*.summary.json``, ``table4.summary.json``, ``table4.episodes.summary.json``,
-``robustness.*.json``, ``real.*.json``, ``sim_speed*.json``), their row files for the
+``robustness.*.json``, ``[real/]real.*.json``, ``sim_speed*.json``), their row files for the
 failure chart and the force traces, and the pictures in ``DIR/fig3`` and ``DIR/fig4``. Each
 table puts the paper's numbers beside ours with 95 % Wilson intervals. The Markdown links its
 pictures from ``<out stem>_assets/``; the HTML carries them inline (base64), so it can be
@@ -247,7 +247,7 @@ def _segmentation_extra(rep: Report, root: Path) -> None:
             for name, d in loaded
         ]
         rep.table(["model", *changes], rows)
-    real = sorted(root.glob("real.*.json"))
+    real = sorted(root.glob("real.*.json")) + sorted(root.glob("real/real.*.json"))
     if real:
         rep.h("Real photos")
         rep.p(
