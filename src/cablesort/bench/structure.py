@@ -201,13 +201,10 @@ def evaluate_image(
                     D[i, j] = float(np.linalg.norm(np.asarray(x["uv"]) - s.uv))
         r_, c_ = linear_sum_assignment(D)
         matches = [(int(i), int(j)) for i, j in zip(r_, c_, strict=True) if D[i, j] <= MATCH_PX]
-    ou_ok = sum(_order_ok(sites[j], visible[i], mapping, gt) for i, j in matches)
-    n_self = sum(visible[i]["over"] == visible[i]["under"] for i, _ in matches)
-    self_ok = sum(
-        _order_ok(sites[j], visible[i], mapping, gt)
-        for i, j in matches
-        if visible[i]["over"] == visible[i]["under"]
-    )
+    ok = [_order_ok(sites[j], visible[i], mapping, gt) for i, j in matches]
+    is_self = [visible[i]["over"] == visible[i]["under"] for i, _ in matches]
+    ou_ok, n_self = sum(ok), sum(is_self)
+    self_ok = sum(o for o, s in zip(ok, is_self, strict=True) if s)
     rec: dict[str, Any] = {
         "seed": gt.get("seed"),
         "n_gt_crossings": len(visible),

@@ -121,6 +121,11 @@ def _intersect(p: np.ndarray, t: np.ndarray, q: np.ndarray, s: np.ndarray) -> np
     return p + x * t
 
 
+def _sin(t: np.ndarray, s: np.ndarray) -> float:
+    """|sin| of the angle between two unit image directions (2,)."""
+    return float(abs(t[0] * s[1] - t[1] * s[0]))
+
+
 def find_sites(
     pieces: list[list[Piece]], cfg: CrossingCfg | None = None
 ) -> list[tuple[np.ndarray, int, int, np.ndarray]]:
@@ -162,7 +167,7 @@ def find_sites(
                 lb = _local_line(data[b][0], centre, 1.5 * wsum + 6)
                 if la is None or lb is None:
                     continue
-                sin = abs(la[1][0] * lb[1][1] - la[1][1] * lb[1][0])
+                sin = _sin(la[1], lb[1])
                 if sin < sin_min:
                     continue  # parallel neighbours, not a crossing
                 x = _intersect(la[0], la[1], lb[0], lb[1])
@@ -198,6 +203,7 @@ def find_self_sites(
         if len(uv) < 8 or not len(piece.junctions):
             continue
         step = float(np.median(np.linalg.norm(np.diff(uv, axis=0), axis=1))) or 1.0
+        k = max(2, int(round(1.5 * w / step)))  # tangent half-window, samples
         for j in piece.junctions:
             near = np.nonzero(np.linalg.norm(uv - j, axis=1) <= 0.75 * w + 3.0)[0]
             if len(near) < 2:
@@ -208,10 +214,9 @@ def find_self_sites(
             tans = []
             for run in runs:
                 mid = int(run[len(run) // 2])
-                k = max(2, int(round(1.5 * w / step)))
                 t = uv[min(mid + k, len(uv) - 1)] - uv[max(mid - k, 0)]
                 tans.append(t / max(float(np.linalg.norm(t)), 1e-9))
-            if abs(tans[0][0] * tans[1][1] - tans[0][1] * tans[1][0]) < sin_min:
+            if _sin(tans[0], tans[1]) < sin_min:
                 continue
             out.append((np.asarray(j, float), i, i, np.stack(tans)))
     return out
@@ -236,7 +241,7 @@ def order_self_site(
         ``cues["colour_variation"]`` > 0 when the first pass is the upper one.
     """
     uv, i, _, tans = site
-    sin = max(abs(tans[0, 0] * tans[1, 1] - tans[0, 1] * tans[1, 0]), 0.3)
+    sin = max(_sin(tans[0], tans[1]), 0.3)
     half = width / sin + 3.0
     var = [
         float(np.linalg.norm(_colours(lab, _line_samples(uv, t, half)) - ref, axis=1).mean())
@@ -320,7 +325,7 @@ def order_site(
     """
     cfg = cfg or CrossingCfg()
     uv, a, b, tans = site
-    sin = max(abs(tans[0, 0] * tans[1, 1] - tans[0, 1] * tans[1, 0]), 0.3)
+    sin = max(_sin(tans[0], tans[1]), 0.3)
     half = 0.5 * (widths[a] + widths[b]) / sin + 3.0
     cont, var = [], []
     for k, inst in enumerate((a, b)):
