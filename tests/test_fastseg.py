@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import replace
 
 import numpy as np
@@ -541,3 +542,24 @@ def test_geo_merge_is_a_setting_that_travels_in_the_checkpoint(samples, tmp_path
     plain = seg.predict(samples[5].rgb)
     merged = FastSeg(seg.net, replace(seg.cfg, geo_merge=True), seg.meta).predict(samples[5].rgb)
     assert calls == [len(plain)] and len(merged) == 1  # only the merging checkpoint merges
+
+
+def test_keep_freed_heap_switch():
+    """The heap setting is applied once per process, and CABLESORT_KEEP_HEAP=0 turns it off."""
+    import subprocess
+    import sys
+
+    code = "from cablesort.perception.heap import keep_freed_heap as k; print(k(), k())"
+    on = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    off = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, "CABLESORT_KEEP_HEAP": "0"},
+    )
+    assert off.stdout.split() == ["False", "False"]
+    import platform
+
+    if sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc":
+        assert on.stdout.split() == ["True", "True"]

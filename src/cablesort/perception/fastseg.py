@@ -314,6 +314,9 @@ class FastSeg:
         meta: dict[str, Any] | None = None,
         threads: int | None = None,
     ) -> None:
+        from cablesort.perception.heap import keep_freed_heap
+
+        keep_freed_heap()  # no page faults for each image's feature maps (~30 % of a forward)
         self.net = net.eval()
         self.cfg = cfg
         self.meta = meta or {}

@@ -239,5 +239,8 @@ def get_segmenter(name: str, checkpoint: str | Path | None = None) -> Segmenter:
         )
     if checkpoint is not None and not Path(checkpoint).is_file():
         raise SpecError("--checkpoint", f"no such file: {checkpoint}")
+    from cablesort.perception.heap import keep_freed_heap
+
+    keep_freed_heap()  # CPU inference: no page faults for each image's feature maps
     seg = _REGISTRY[base](Path(checkpoint) if checkpoint else None)
     return WRAPPERS[suffix](seg) if plus else seg
