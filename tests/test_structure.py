@@ -204,3 +204,27 @@ def test_a_figure_eight_crossing_itself_is_a_self_crossing_with_its_upper_strand
     (g,) = st.graphs
     assert [c.role for c in g.crossings] == ["self"] and g.n_covering == 0
     assert "occluded" not in {k for e in g.endpoints for k in [e.kind]}
+
+
+def test_self_crossing_order_holds_under_a_lighting_ramp_along_the_upper_strand():
+    """Light that fades along the upper strand changes its colour along its length (the cue
+    of 0.9.0 read that as the lower strand); its silhouette stays sharp across the crossing."""
+    img = np.full((300, 300, 3), 200, np.uint8)
+    u = np.linspace(-1.6, 1.6, 600)
+    curve = np.c_[150 + 90 * (u**2 - 1), 150 + 60 * u * (u**2 - 1)]
+    first, second = curve[u < 0], curve[u >= 0]
+    for poly in (first, second):  # the second on top
+        cv2.polylines(img, [poly.astype(np.int32)], False, (20, 20, 20), 11)
+        cv2.polylines(img, [poly.astype(np.int32)], False, (60, 160, 60), 7)
+    i = int(np.argmin(np.linalg.norm(second - 150, axis=1)))
+    t_up = second[min(i + 5, len(second) - 1)] - second[max(i - 5, 0)]
+    t_up /= np.linalg.norm(t_up)
+    yy, xx = np.mgrid[:300, :300]
+    along = (xx - 150) * t_up[0] + (yy - 150) * t_up[1]  # px along the upper strand
+    light = np.clip(0.65 + along / 40.0, 0.25, 1.0)
+    img = (img * light[..., None]).astype(np.uint8)
+    mask = np.zeros((300, 300), np.uint8)
+    cv2.polylines(mask, [curve.astype(np.int32)], False, 1, 11)
+    (site,) = analyze(img, [mask.astype(bool)]).sites
+    assert site.is_self
+    assert abs(float(site.tangents[0] @ t_up)) > 0.9

@@ -49,7 +49,12 @@ class CableCfg:
         loop_prob: Probability that a cable is drawn with a loop that crosses itself (then its
             flex self-collides, about 15 % more per step for that cable). 0 in the classic
             scenes (benchmarks); see :data:`cablesort.sim.scene.SCENE_PRESETS`.
-        loop_radius: Radius range of such a loop, m.
+        loop_radius: Radius range of such a loop, m (its curvature peaks at 1 / radius).
+        loop_corner: Range of the angle, degrees, by which the loop turns less than a full
+            turn between its two passes over the crossing, which is then an open X (the
+            strands cross at about 50–87°, 10th to 90th percentile, for the default). The
+            constant-curvature loop a little over one turn drawn before 0.10.0 crossed at
+            15–50°, where the strands share a stretch of skeleton and no X forms.
         loop_spacing: Rest length of one rod element of a looped cable, m (finer than
             ``vertex_spacing`` so a loop is round, not a hexagon).
     """
@@ -64,6 +69,7 @@ class CableCfg:
     curvature_wave: float = 10.0
     loop_prob: float = 0.0
     loop_radius: tuple[float, float] = (0.035, 0.06)
+    loop_corner: tuple[float, float] = (20.0, 160.0)
     loop_spacing: float = 0.015
 
 
@@ -192,9 +198,10 @@ def sample_loop_shape(
     """A curve that crosses itself once through a loop, with the strand that passes second
     raised over the first at the crossing.
 
-    The curvature is a gentle random background plus one loop (a full turn of radius drawn
-    from ``cfg.loop_radius``) placed at random along the arc; shapes that cross themselves
-    other than once are redrawn.
+    The curvature is a gentle random background plus one loop: a Gaussian bump of curvature
+    (peak 1 / radius, the radius drawn from ``cfg.loop_radius``) that turns the curve by a full
+    turn less ``cfg.loop_corner``, centred in the middle half of the arc, so that the strands
+    cross as an open X; shapes that cross themselves other than once are redrawn.
 
     Returns:
         (n, 2) vertex positions centred on their mean, m, and (n,) height offsets of the rod
@@ -204,12 +211,14 @@ def sample_loop_shape(
     ds = length / (n - 1)
     for _ in range(50):
         radius = rng.uniform(*cfg.loop_radius)
-        turn = 2 * np.pi * radius * rng.uniform(1.05, 1.25)  # arc of the loop, a bit over 2 pi
-        start = rng.uniform(0.1, 0.9) * max(length - turn, 1e-6)
+        turn = 2 * np.pi - np.radians(rng.uniform(*cfg.loop_corner))  # rad, between the passes
+        sigma = turn * radius / np.sqrt(2 * np.pi)  # m: the bump's peak curvature is 1 / radius
+        centre = rng.uniform(0.25, 0.75) * length
+        bump = turn / (sigma * np.sqrt(2 * np.pi)) * np.exp(-((s - centre) ** 2) / (2 * sigma**2))
         kappa = rng.normal(0.0, 0.5 * cfg.curvature_bias) + 0.3 * cfg.curvature_wave * np.sin(
             2 * np.pi * s / length + rng.uniform(0, 2 * np.pi)
         )
-        kappa = kappa + np.where((s >= start) & (s < start + turn), rng.choice([-1, 1]) / radius, 0)
+        kappa = kappa + rng.choice([-1, 1]) * bump
         heading = rng.uniform(0, 2 * np.pi) + np.concatenate([[0.0], np.cumsum(kappa[:-1] * ds)])
         xy = np.zeros((n, 2))
         xy[1:] = np.cumsum(np.c_[np.cos(heading[:-1]), np.sin(heading[:-1])] * ds, axis=0)

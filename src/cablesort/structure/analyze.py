@@ -11,6 +11,7 @@ from cablesort.structure.centerline import CenterlineCfg, mask_pieces
 from cablesort.structure.crossings import (
     CrossingCfg,
     CrossingSite,
+    edge_gradients,
     find_self_sites,
     find_sites,
     order_self_site,
@@ -78,11 +79,11 @@ def analyze(rgb: np.ndarray, masks: list[np.ndarray], cfg: StructureCfg | None =
     lines = [np.concatenate([p.uv for p in ps]) if ps else np.zeros((0, 2)) for ps in pieces]
     sp = cfg.centerline.spacing_px
     sites = [order_site(lab, masks, refs, widths, lines, sp, s, cfg.crossing) for s in raw]
+    grad = None
     for i, ps in enumerate(pieces):  # a cable crossing itself
-        sites += [
-            order_self_site(lab, refs[i], widths[i], s)
-            for s in find_self_sites(ps, i, cfg.crossing)
-        ]
+        for s in find_self_sites(ps, i, cfg.crossing):
+            grad = grad or edge_gradients(lab)
+            sites.append(order_self_site(grad, widths[i], s))
     shape = rgb.shape[:2]
     graphs = [build_graph(i, pieces[i], sites, shape, widths) for i in range(len(masks))]
     return Structure(graphs, sites, masks)

@@ -14,9 +14,14 @@ combines three cues, each in [-1, 1] (positive: instance ``a`` is on top):
 
 A cable that loops over itself crosses *itself* (:func:`find_self_sites`): where its traced
 centerline passes one of its own skeleton junctions twice, the two passes are the two strands.
-Only the third cue can tell them apart (one mask, one reference colour): along the upper
-strand the colour stays the jacket's; along the lower one the line crosses the upper strand's
-shaded edges and its shadow (:func:`order_self_site`).
+Neither mask nor colour can tell them apart (one mask, one jacket), so the order there comes
+from *edge continuity* (:func:`order_self_site`): the upper strand's silhouette edges run on
+through the crossing, the lower strand's are hidden under the upper one. Where the other strand
+covers it, each strand's two edge lines are read for image gradient across that strand; the
+strand whose edges stay sharp is on top. (The colour-variation cue used for self-crossings in
+0.9.0 was right at 50 % of the self-crossings of 80 training-range ``rich`` scenes, the edge
+cue at 81 %: shadows and table texture change a strand's colour along its length, but not
+the contrast of its own silhouette.)
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ __all__ = [
     "order_site",
     "order_self_site",
     "reference_colour",
+    "edge_gradients",
 ]
 
 
@@ -222,36 +228,68 @@ def find_self_sites(
     return out
 
 
+def edge_gradients(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lightness gradients (d/du, d/dv) of an (H, W, 3) CIE Lab image, each (H, W) float32 in
+    L units per px, after a σ = 1 px Gaussian (for :func:`order_self_site`)."""
+    import cv2
+
+    g = cv2.GaussianBlur(np.ascontiguousarray(lab[..., 0], np.float32), (0, 0), 1.0)
+    return (
+        cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3) / 8.0,
+        cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3) / 8.0,
+    )
+
+
 def order_self_site(
-    lab: np.ndarray,
-    ref: np.ndarray,
+    grad: tuple[np.ndarray, np.ndarray],
     width: float,
     site: tuple[np.ndarray, int, int, np.ndarray],
 ) -> CrossingSite:
-    """Decide which strand of a self-crossing is on top by the colour-variation cue.
+    """Decide which strand of a self-crossing is on top by edge continuity.
+
+    For each strand (unit tangent ``t``, normal ``n``) the gradient across it, ``|∇L · n|``,
+    is read on its two edge lines (offsets 0.4, 0.5 and 0.6 × ``width`` on each side, the
+    largest kept) over the stretch the other strand covers (``|s| <= width / 2 / sin``). The
+    upper strand's silhouette runs on there; the lower one's is covered by the upper strand.
 
     Args:
-        lab: (H, W, 3) image in CIE Lab (float).
-        ref: The instance's reference Lab colour.
-        width: Its mask width, px.
+        grad: ``edge_gradients`` of the image.
+        width: The instance's mask width, px.
         site: A site from :func:`find_self_sites`.
 
     Returns:
         The site with ``a == b == over == under`` and ``tangents`` ordered upper strand first;
-        ``cues["colour_variation"]`` > 0 when the first pass is the upper one.
+        ``cues["edge_continuity"]`` (in [-1, 1]) > 0 when the first pass is the upper one.
     """
     uv, i, _, tans = site
-    sin = max(_sin(tans[0], tans[1]), 0.3)
-    half = width / sin + 3.0
-    var = [
-        float(np.linalg.norm(_colours(lab, _line_samples(uv, t, half)) - ref, axis=1).mean())
-        for t in tans
-    ]
-    cue = (var[1] - var[0]) / (var[0] + var[1] + 1e-6)
+    half = 0.5 * width / max(_sin(tans[0], tans[1]), 0.3)
+    s = np.linspace(-half, half, 9)
+    score = []
+    for t in tans:
+        n = np.array([-t[1], t[0]])
+        sides = []
+        for sign in (-1.0, 1.0):
+            g = [
+                np.abs(_across(grad, uv[None] + s[:, None] * t + sign * f * width * n, n))
+                for f in (0.4, 0.5, 0.6)
+            ]
+            sides.append(np.max(g, axis=0))
+        score.append(float(np.mean(sides)))
+    cue = (score[0] - score[1]) / (score[0] + score[1] + 1e-6)
     order = tans if cue >= 0 else tans[::-1]
     return CrossingSite(
-        uv, i, i, i, i, float(min(abs(cue), 1.0)), {"colour_variation": cue}, np.array(order)
+        uv, i, i, i, i, float(min(abs(cue), 1.0)), {"edge_continuity": cue}, np.array(order)
     )
+
+
+def _across(grad: tuple[np.ndarray, np.ndarray], pts: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Gradient component along ``n`` (2,) at sub-pixel points (k, 2) (u, v), bilinear."""
+    import cv2
+
+    u = np.ascontiguousarray(pts[:, :1], np.float32)
+    v = np.ascontiguousarray(pts[:, 1:], np.float32)
+    gu, gv = (cv2.remap(g, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE) for g in grad)
+    return gu[:, 0] * n[0] + gv[:, 0] * n[1]
 
 
 def _cluster(points: np.ndarray, link: float) -> list[np.ndarray]:
