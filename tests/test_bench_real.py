@@ -58,6 +58,15 @@ def test_bench_real_scores_like_table2_and_keeps_going_past_a_bad_photo(tmp_path
     assert s["all"]["grouping_miou"] == round(fg_cut.inst_miou, 4)
     assert s["all"]["grouping_miou"] >= s["all"]["inst_miou"]
     assert len(list((tmp_path / "out" / "real_overlays").glob("*.jpg"))) == 2
+    # the summary records what it ran on
+    from importlib.metadata import version
+
+    written = json.loads((tmp_path / "out" / "real.classical.json").read_text())
+    assert written["environment"]["packages"]["numpy"] == version("numpy")
+    assert written["environment"]["packages"]["mujoco"] == version("mujoco")
+    assert written["environment"]["cpu"] and written["hardware"].startswith(
+        written["environment"]["cpu"]
+    )
 
 
 def test_bench_real_refuses_missing_folders_and_unpaired_photos(tmp_path):

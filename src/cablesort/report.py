@@ -561,6 +561,23 @@ def _environment(rep: Report, root: Path) -> None:
             ["git commit of DIR", commit or "not a git checkout"],
         ],
     )
+    rows = []
+    for f in sorted([*root.glob("*.summary.json"), *root.glob("*/*.summary.json")]):
+        env = s.get("environment") if isinstance(s := _load(f), dict) else None
+        if isinstance(env, dict):
+            pk = env.get("packages", {})
+            rows.append(
+                [f"`{f.relative_to(root)}`", str(env.get("cpu"))]
+                + [str(pk.get(k, "-")) for k in ("cablesort", "mujoco", "numpy", "torch")]
+            )
+        else:
+            rows.append([f"`{f.relative_to(root)}`", "not recorded", "", "", "", ""])
+    if rows:
+        rep.p(
+            "Where each summary was measured (summaries written before 0.10.0 did not record "
+            "it; physics episodes can change with the MuJoCo and numpy builds and the CPU):"
+        )
+        rep.table(["summary", "CPU", "cablesort", "mujoco", "numpy", "torch"], rows)
 
 
 def build_report(

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from cablesort.bench.environment import environment, hardware, torch_threads
 from cablesort.errors import CableSortError, SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb
 
@@ -161,6 +162,8 @@ def bench_real(
         raise SpecError("--images", "no photo could be scored (see the rows' errors)")
     summary["all"] = _row(aggregate(pooled_scores), pooled_secs, aggregate(pooled_group))
     summary["model"] = model
+    summary["hardware"] = hardware(torch_threads())
+    summary["environment"] = environment()
     atomic_write_json(root / f"real.{tag}.json", summary, indent=1)
     return summary
 

@@ -26,7 +26,6 @@ shows the model's masks on the first image under each change run.
 from __future__ import annotations
 
 import json
-import platform
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -34,6 +33,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from cablesort.bench.environment import environment, hardware
 from cablesort.errors import SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb, write_jpg
 from cablesort.perception.instance import instances_from_coco
@@ -171,7 +171,9 @@ def bench_robustness(
         old = json.loads(dest.read_text())
         if (old.get("model"), old.get("checkpoint")) == (model, checkpoint):
             summary = old
-    summary.update(model=model, checkpoint=checkpoint, hardware=f"{platform.machine()} CPU")
+    summary.update(
+        model=model, checkpoint=checkpoint, hardware=hardware(), environment=environment()
+    )
     tiles: list[np.ndarray] = []
     for name in which:
         scores, errors = [], []

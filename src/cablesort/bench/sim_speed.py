@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import platform
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -10,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from cablesort.bench import BENCH_SEED_START
+from cablesort.bench.environment import cpu_model, environment, hardware
 from cablesort.sim.scene import SceneCfg, sample_scene
 from cablesort.sim.world import World
 
@@ -74,8 +74,7 @@ def format_sim_speed(rows: list[SimSpeed], robot: bool = False) -> str:
     """Plain-text table of :func:`sim_speed` results."""
     what = "pile drop + settle" + (", both arms holding home" if robot else "")
     lines = [
-        f"sim-speed on {platform.processor() or platform.machine()}, one core, "
-        f"timestep 2 ms ({what})",
+        f"sim-speed on {cpu_model()}, one core, timestep 2 ms ({what})",
         f"{'cables':>6} {'vertices':>8} {'ms/step':>8} {'real-time x':>11}",
     ]
     for r in rows:
@@ -94,7 +93,8 @@ def write_sim_speed(rows: list[SimSpeed], out: str, robot: bool = False) -> Path
     atomic_write_json(
         path,
         {
-            "hardware": f"{platform.machine()} CPU",
+            "hardware": hardware(),
+            "environment": environment(),
             "robot": robot,
             "rows": [dataclasses.asdict(r) for r in rows],
         },

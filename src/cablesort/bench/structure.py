@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import platform
 import time
 from pathlib import Path
 from typing import Any
@@ -37,6 +36,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from cablesort.bench.environment import environment, hardware
 from cablesort.dataset.layout import DatasetDir
 from cablesort.errors import CableSortError, SpecError
 from cablesort.grasp import Calibration, GraspCfg, GraspPlan
@@ -324,7 +324,8 @@ def bench_structure(
             "n": len(good),
             "n_errors": len(recs) - len(good),
             "grasp_outcomes": why,
-            "hardware": f"{platform.machine()} CPU, 1 thread (Python)",
+            "hardware": f"{hardware()}, 1 thread (Python)",
+            "environment": environment(),
         }
     }
     done = out_dir / "structure.summary.json"

@@ -9,11 +9,11 @@ trial is appended as it ends; a rerun skips trials already in the file.
 
 from __future__ import annotations
 
-import platform
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from cablesort.bench.environment import environment, hardware
 from cablesort.bench.runner import RunCfg, run_seed_jobs
 from cablesort.bench.stats import wilson
 from cablesort.bench.trials import cached_segmenter
@@ -112,7 +112,8 @@ def bench_table1(
         "table1",
     )
     summary = summarize_table1([done[(s, p)] for s in seeds for p in pads if (s, p) in done], pads)
-    summary["hardware"] = f"{platform.machine()} CPU"
+    summary["hardware"] = hardware()
+    summary["environment"] = environment()
     summary["masks"] = masks
     summary["errors"] = errors
     atomic_write_json(root / f"{stem}.summary.json", summary, indent=1)

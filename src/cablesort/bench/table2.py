@@ -14,13 +14,13 @@ and skipped (a row an earlier run measured for it, e.g. from the YOLO venv, is k
 from __future__ import annotations
 
 import json
-import platform
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from cablesort.bench.environment import environment, hardware, torch_threads
 from cablesort.dataset.layout import DatasetDir
 from cablesort.errors import CableSortError, SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb
@@ -144,7 +144,8 @@ def bench_table2(
             "ap": round(_coco_ap(data, dets, [i for *_, i in items]), 4),
             "fps": round(1.0 / float(np.mean(secs[1:] or secs)), 2),
             "n_images": len(items),
-            "hardware": f"{platform.machine()} CPU, {_threads()} threads",
+            "hardware": hardware(torch_threads()),
+            "environment": environment(),
         }
         if errors:
             summary[name]["errors"] = errors[:20]
@@ -173,15 +174,6 @@ def _write_fig3(folder: Path, panels: dict[int, dict[str, np.ndarray]]) -> None:
             folder.glob(f"{img_id}.*.png"), key=lambda f: (".ground_truth." not in f.name, f.name)
         )
         write_jpg(folder / f"{img_id}.jpg", grid([iio.imread(f)[..., :3] for f in files]))
-
-
-def _threads() -> int:
-    try:
-        import torch
-
-        return torch.get_num_threads()
-    except ImportError:
-        return 1
 
 
 def format_table2(summary: dict[str, Any]) -> str:

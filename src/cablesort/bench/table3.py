@@ -8,12 +8,12 @@ appended as it ends (with its force trace); a rerun skips finished trials.
 
 from __future__ import annotations
 
-import platform
 import statistics
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from cablesort.bench.environment import environment, hardware
 from cablesort.bench.runner import RunCfg, run_seed_jobs
 from cablesort.bench.stats import wilson
 from cablesort.bench.trials import cached_segmenter
@@ -134,7 +134,9 @@ def bench_table3(
     )
     rows = [done[(s, r)] for s in seeds for r in rules if (s, r) in done]
     summary = summarize_table3(rows, rules)
-    summary.update(hardware=f"{platform.machine()} CPU", masks=masks, errors=errors, pad=pad)
+    summary.update(
+        hardware=hardware(), environment=environment(), masks=masks, errors=errors, pad=pad
+    )
     summary["settings"] = dataclasses.asdict(cfg)
     summary["criteria"] = {
         "sag_max_mm": 1000 * cfg.sag_max,

@@ -25,12 +25,12 @@ finished ones.
 from __future__ import annotations
 
 import dataclasses
-import platform
 import statistics
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from cablesort.bench.environment import environment, hardware
 from cablesort.bench.runner import RunCfg, run_seed_jobs
 from cablesort.bench.stats import wilson
 from cablesort.errors import SpecError
@@ -252,7 +252,8 @@ def _run_presets(
     rows = [done[(s, c)] for s in seeds for c in names if (s, c) in done]
     summary = summarize(rows, names)
     summary["presets"] = {c: PRESETS[c].to_dict() for c in names if c in PRESETS}
-    summary["hardware"] = f"{platform.machine()} CPU"
+    summary["hardware"] = hardware()
+    summary["environment"] = environment()
     summary["seeds"] = [seeds[0], seeds[-1]]
     summary.update(extra)
     atomic_write_json(root / f"{stem}.summary.json", summary, indent=1)

@@ -1,0 +1,89 @@
+"""What a benchmark ran on: the CPU, Python and the versions of the packages behind its numbers.
+
+Physics episodes are deterministic for one build of MuJoCo, numpy and the rest on one CPU, but
+not across them: between 2026-12-15 and 2026-12-16 the demo episode of scene 2 changed with
+nothing in our code changed. Every benchmark summary therefore carries
+``environment()`` beside its numbers, so that a result can be matched to the environment it
+came from (``cablesort report`` shows it).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+from functools import lru_cache
+from importlib import metadata
+from typing import Any
+
+__all__ = ["PACKAGES", "cpu_model", "environment", "hardware", "torch_threads"]
+
+PACKAGES = (
+    "cablesort",
+    "mujoco",
+    "numpy",
+    "scipy",
+    "opencv-python-headless",
+    "scikit-image",
+    "torch",
+    "mink",
+    "daqp",
+    "qpsolvers",
+    "pycocotools",
+)
+"""Distributions whose versions a summary records (absent ones are left out)."""
+
+
+@lru_cache(maxsize=1)
+def cpu_model() -> str:
+    """The CPU's model name (Linux ``/proc/cpuinfo``; elsewhere ``platform.processor()``)."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def hardware(threads: int | None = None) -> str:
+    """One line for a summary's ``hardware`` field, e.g. ``"AMD EPYC, 2 cores, 2 threads"``."""
+    line = f"{cpu_model()}, {os.cpu_count()} cores"
+    return line if threads is None else f"{line}, {threads} threads"
+
+
+def torch_threads() -> int:
+    """torch's intra-op CPU threads (1 without torch)."""
+    try:
+        import torch
+    except ImportError:
+        return 1
+    return torch.get_num_threads()
+
+
+@lru_cache(maxsize=1)
+def _versions() -> dict[str, str]:
+    out = {}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    return out
+
+
+def environment() -> dict[str, Any]:
+    """JSON-ready description of this machine and its packages.
+
+    Returns:
+        ``{"cpu": model name, "cores": logical CPUs, "machine": e.g. "x86_64", "os": e.g.
+        "Linux-6.1-...", "python": "3.11.2", "packages": {distribution: version}}``.
+    """
+    return {
+        "cpu": cpu_model(),
+        "cores": os.cpu_count(),
+        "machine": platform.machine(),
+        "os": platform.platform(terse=True),
+        "python": platform.python_version(),
+        "packages": dict(_versions()),
+    }
