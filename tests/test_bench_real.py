@@ -58,6 +58,9 @@ def test_bench_real_scores_like_table2_and_keeps_going_past_a_bad_photo(tmp_path
     assert s["all"]["grouping_miou"] == round(fg_cut.inst_miou, 4)
     assert s["all"]["grouping_miou"] >= s["all"]["inst_miou"]
     assert len(list((tmp_path / "out" / "real_overlays").glob("*.jpg"))) == 2
+    from cablesort.bench.real import format_real
+
+    assert format_real(s).count("\n") == 2  # header, the folder, the pooled row
     # the summary records what it ran on
     from importlib.metadata import version
 

@@ -240,7 +240,9 @@ def _segmentation_extra(rep: Report, root: Path) -> None:
         rep.h("Segmentation under photo-like changes (InstmIoU)")
         rep.p("`cablesort bench robustness`: the validation images put through one change each.")
         loaded = [(p.stem.split(".", 1)[1], _load(p) or {}) for p in rob]
-        changes = sorted({k for _, d in loaded for k, v in d.items() if isinstance(v, dict)})
+        changes = sorted(
+            {k for _, d in loaded for k, v in d.items() if isinstance(v, dict) and "inst_miou" in v}
+        )
         changes.sort(key=lambda k: (k != "clean", k != "grey", k))
         rows = [
             [name, *(_num((d.get(k) or {}).get("inst_miou"), ".3f") for k in changes)]
@@ -259,7 +261,7 @@ def _segmentation_extra(rep: Report, root: Path) -> None:
         for p in real:
             d = _load(p) or {}
             for k, v in d.items():
-                if isinstance(v, dict):
+                if isinstance(v, dict) and "inst_miou" in v:
                     rows.append(
                         [
                             str(d.get("model", p.stem)),

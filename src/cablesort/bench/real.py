@@ -187,7 +187,7 @@ def format_real(summary: dict[str, Any]) -> str:
     """One line per photo folder and the pooled row."""
     lines = [f"real photos, {summary['model']}:   SemIoU  InstmIoU  grouping  F1     FPS    n"]
     for k, s in summary.items():
-        if isinstance(s, dict):
+        if isinstance(s, dict) and "inst_miou" in s:  # a folder's row (not "environment")
             lines.append(
                 f"  {k:<12} {s['sem_iou']:.3f}   {s['inst_miou']:.3f}    "
                 f"{s.get('grouping_miou', float('nan')):.3f}     {s['f1']:.3f}  "
