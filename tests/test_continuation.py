@@ -53,6 +53,22 @@ def test_pieces_of_different_colours_on_one_chain_are_not_merged():
     assert sorted(map(sorted, merge_along_chains(rgb, [first, second]))) == [[0], [1]]
 
 
+def test_one_cable_in_light_and_shade_merges_but_black_and_white_do_not():
+    """Shading changes a jacket's lightness along the cable far more than its hue (CIE94's
+    textile weighting, k_L = 2): a red cable half in shadow is one cable; a black and a white
+    cable on one chain stay two."""
+    poly = _figure_eight()
+    first, second = _thick(poly[:200]), _thick(poly[199:]) & ~_thick(poly[:200])
+    rgb = np.zeros((H, W, 3), np.uint8)
+    rgb[first] = (220, 60, 50)
+    rgb[second] = (150, 40, 34)  # the same red, 32 % darker: Lab distance > 30, chroma close
+    lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB).astype(float)
+    assert np.linalg.norm(lab[first].mean(0) - lab[second].mean(0)) > 30  # plain Lab refuses
+    assert sorted(map(sorted, merge_along_chains(rgb, [first, second]))) == [[0, 1]]
+    rgb[first], rgb[second] = (235, 235, 235), (25, 25, 25)
+    assert sorted(map(sorted, merge_along_chains(rgb, [first, second]))) == [[0], [1]]
+
+
 def test_a_thin_rim_along_a_cable_joins_it_and_a_crossing_cable_does_not():
     from cablesort.structure.continuation import absorb_slivers
 

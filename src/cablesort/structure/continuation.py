@@ -31,7 +31,10 @@ class ContinuationCfg:
 
     Attributes:
         max_colour_dist: Instances on one chain merge when their mean CIELAB colours (OpenCV's
-            8-bit Lab) are closer than this.
+            8-bit Lab) are closer than this ...
+        lightness_weight: ... with the lightness difference divided by this (CIE94's k_L: 1
+            for graphic arts, 2 for textiles, where shading varies a colour's lightness more
+            than its hue).
         min_area: Foreground pieces smaller than this (px) are left as they are.
         split: The junction pairing's settings.
         sliver_contact: An instance is a sliver of a neighbour when at least this share of
@@ -42,6 +45,7 @@ class ContinuationCfg:
     """
 
     max_colour_dist: float = 30.0
+    lightness_weight: float = 2.0
     min_area: int = 800
     split: SplitCfg = SplitCfg()
     sliver_contact: float = 0.5
@@ -162,7 +166,8 @@ def merge_along_chains(
         for j in range(i + 1, len(masks)):
             if host[i] != i or host[j] != j:
                 continue  # slivers go with their host
-            if chain[i] == chain[j] and np.linalg.norm(colour[i] - colour[j]) < cfg.max_colour_dist:
+            d = (colour[i] - colour[j]) / (cfg.lightness_weight, 1.0, 1.0)
+            if chain[i] == chain[j] and np.linalg.norm(d) < cfg.max_colour_dist:
                 parent[root(j)] = root(i)
     groups: dict[int, list[int]] = {}
     for i in range(len(masks)):
