@@ -63,8 +63,10 @@ def torch_threads() -> int:
 
 @lru_cache(maxsize=1)
 def _versions() -> dict[str, str]:
-    out = {}
-    for name in PACKAGES:
+    import cablesort
+
+    out = {"cablesort": cablesort.__version__}  # the code that runs, not the install's record
+    for name in PACKAGES[1:]:
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
