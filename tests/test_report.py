@@ -27,7 +27,11 @@ def test_the_report_of_the_committed_results(tmp_path):
     assert "## Real photos" in text and f"{real['grouping_miou']:.3f}" in text
     assert "0.82" in text  # the paper's eagle-claw grasp rate sits beside ours
     # each summary's environment, or that it did not record one
-    assert "| `table4.summary.json` |" in text
+    assert "| `table4.summary.json` | not recorded |" in text
+    env = json.loads((RESULTS / "real" / "real.fastseg_geo.json").read_text())["environment"]
+    assert (
+        f"| `real/real.fastseg_geo.json` | {env['cpu']} | {env['packages']['cablesort']} |" in text
+    )
     for link in re.findall(r"\]\((r_assets/[^)]+)\)", text):
         assert (tmp_path / link).stat().st_size > 1000  # every picture it links exists
     page = html.read_text()

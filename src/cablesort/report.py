@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import cablesort
 from cablesort.errors import SpecError
 from cablesort.io import atomic_write_bytes, ensure_writable_dir
 
@@ -540,13 +541,16 @@ def _environment(rep: Report, root: Path) -> None:
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         commit = ""
-    hardware = sorted(
-        {
-            str(s.get("hardware"))
-            for f in root.glob("*.summary.json")
-            if isinstance(s := _load(f), dict) and s.get("hardware")
-        }
+    files = sorted(
+        [
+            *root.glob("*.summary.json"),
+            *root.glob("*/*.summary.json"),
+            *root.glob("robustness.*.json"),
+            *root.glob("real/*.json"),
+        ]
     )
+    measured = {f: _environments(_load(f)) for f in files}
+    hardware = sorted({hw for envs in measured.values() for _, hw, _ in envs if hw})
     rep.h("Hardware and versions")
     rep.table(
         ["what", "value"],
@@ -556,7 +560,7 @@ def _environment(rep: Report, root: Path) -> None:
                 "report built on",
                 f"{platform.machine()} {platform.system()}, Python {platform.python_version()}",
             ],
-            ["cablesort", version("cablesort")],
+            ["cablesort", cablesort.__version__],
             ["mujoco", version("mujoco")],
             ["torch", version("torch")],
             ["numpy", version("numpy")],
@@ -564,22 +568,36 @@ def _environment(rep: Report, root: Path) -> None:
         ],
     )
     rows = []
-    for f in sorted([*root.glob("*.summary.json"), *root.glob("*/*.summary.json")]):
-        env = s.get("environment") if isinstance(s := _load(f), dict) else None
-        if isinstance(env, dict):
-            pk = env.get("packages", {})
+    for f, envs in measured.items():
+        name = f"`{f.relative_to(root)}`"
+        for key, _, env in envs or [("", "", None)]:
+            pk = (env or {}).get("packages", {})
             rows.append(
-                [f"`{f.relative_to(root)}`", str(env.get("cpu"))]
-                + [str(pk.get(k, "-")) for k in ("cablesort", "mujoco", "numpy", "torch")]
+                [f"{name} {key}".strip(), str(env.get("cpu")) if env else "not recorded"]
+                + [str(pk.get(k, "")) for k in ("cablesort", "mujoco", "numpy", "torch")]
             )
-        else:
-            rows.append([f"`{f.relative_to(root)}`", "not recorded", "", "", "", ""])
     if rows:
         rep.p(
             "Where each summary was measured (summaries written before 0.10.0 did not record "
             "it; physics episodes can change with the MuJoCo and numpy builds and the CPU):"
         )
         rep.table(["summary", "CPU", "cablesort", "mujoco", "numpy", "torch"], rows)
+
+
+def _environments(s: object) -> list[tuple[str, str, dict | None]]:
+    """(row key, hardware, environment) of a summary: its own, or per row (Table II and the
+    structure bench keep one per model)."""
+    if not isinstance(s, dict):
+        return []
+    if "hardware" in s or "environment" in s:
+        env = s.get("environment")
+        return [("", str(s.get("hardware") or ""), env if isinstance(env, dict) else None)]
+    out = []
+    for k, v in s.items():
+        if isinstance(v, dict) and ("hardware" in v or "environment" in v):
+            env = v.get("environment")
+            out.append((k, str(v.get("hardware") or ""), env if isinstance(env, dict) else None))
+    return out
 
 
 def build_report(
