@@ -66,6 +66,7 @@ def test_bench_real_scores_like_table2_and_keeps_going_past_a_bad_photo(tmp_path
 
     written = json.loads((tmp_path / "out" / "real.classical.json").read_text())
     assert written["environment"]["packages"]["numpy"] == version("numpy")
+    assert isinstance(written["environment"]["simd"], list)
     assert written["environment"]["packages"]["mujoco"] == version("mujoco")
     assert written["environment"]["cpu"] and written["hardware"].startswith(
         written["environment"]["cpu"]

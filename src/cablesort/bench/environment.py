@@ -15,7 +15,7 @@ from functools import lru_cache
 from importlib import metadata
 from typing import Any
 
-__all__ = ["PACKAGES", "cpu_model", "environment", "hardware", "torch_threads"]
+__all__ = ["PACKAGES", "cpu_model", "cpu_simd", "environment", "hardware", "torch_threads"]
 
 PACKAGES = (
     "cablesort",
@@ -74,16 +74,28 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def cpu_simd() -> list[str]:
+    """The SIMD extensions among AVX2, FMA3, AVX512F, AVX512_SKX that numpy found on this CPU
+    and dispatches its kernels to (numpy's own record; empty where it has none)."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__ as found
+    except ImportError:
+        return []
+    return [k for k in ("AVX2", "FMA3", "AVX512F", "AVX512_SKX") if found.get(k)]
+
+
 def environment() -> dict[str, Any]:
     """JSON-ready description of this machine and its packages.
 
     Returns:
-        ``{"cpu": model name, "cores": logical CPUs, "machine": e.g. "x86_64", "os": e.g.
-        "Linux-6.1-...", "python": "3.11.2", "packages": {distribution: version}}``.
+        ``{"cpu": model name, "cores": logical CPUs, "simd": numpy's dispatch targets found
+        (:func:`cpu_simd`), "machine": e.g. "x86_64", "os": e.g. "Linux-6.1-...", "python":
+        "3.11.2", "packages": {distribution: version}}``.
     """
     return {
         "cpu": cpu_model(),
         "cores": os.cpu_count(),
+        "simd": cpu_simd(),
         "machine": platform.machine(),
         "os": platform.platform(terse=True),
         "python": platform.python_version(),
