@@ -587,17 +587,19 @@ def _environment(rep: Report, root: Path) -> None:
 def _environments(s: object) -> list[tuple[str, str, dict | None]]:
     """(row key, hardware, environment) of a summary: its own, or per row (Table II and the
     structure bench keep one per model)."""
+
+    def recorded(d: object) -> bool:
+        return isinstance(d, dict) and ("hardware" in d or "environment" in d)
+
+    def entry(key: str, d: dict) -> tuple[str, str, dict | None]:
+        env = d.get("environment")
+        return key, str(d.get("hardware") or ""), env if isinstance(env, dict) else None
+
     if not isinstance(s, dict):
         return []
-    if "hardware" in s or "environment" in s:
-        env = s.get("environment")
-        return [("", str(s.get("hardware") or ""), env if isinstance(env, dict) else None)]
-    out = []
-    for k, v in s.items():
-        if isinstance(v, dict) and ("hardware" in v or "environment" in v):
-            env = v.get("environment")
-            out.append((k, str(v.get("hardware") or ""), env if isinstance(env, dict) else None))
-    return out
+    if recorded(s):
+        return [entry("", s)]
+    return [entry(k, v) for k, v in s.items() if recorded(v)]
 
 
 def build_report(

@@ -66,7 +66,7 @@ def _versions() -> dict[str, str]:
     import cablesort
 
     out = {"cablesort": cablesort.__version__}  # the code that runs, not the install's record
-    for name in PACKAGES[1:]:
+    for name in (p for p in PACKAGES if p != "cablesort"):
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:

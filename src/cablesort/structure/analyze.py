@@ -82,7 +82,8 @@ def analyze(rgb: np.ndarray, masks: list[np.ndarray], cfg: StructureCfg | None =
     grad = None
     for i, ps in enumerate(pieces):  # a cable crossing itself
         for s in find_self_sites(ps, i, cfg.crossing):
-            grad = grad or edge_gradients(lab)
+            if grad is None:  # computed once, for the first self-crossing
+                grad = edge_gradients(lab)
             sites.append(order_self_site(grad, widths[i], s))
     shape = rgb.shape[:2]
     graphs = [build_graph(i, pieces[i], sites, shape, widths) for i in range(len(masks))]

@@ -150,12 +150,13 @@ def merge_along_chains(
     for k, c in enumerate(geometric_chains(masks, cfg)):
         owner[c] = k + 1
     lab = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(float)
+    weight = np.array([cfg.lightness_weight, 1.0, 1.0])  # lightness counts less than hue
     chain, colour = [], []
     for i, m in enumerate(masks):
         v = owner[m]
         v = v[v > 0]
         chain.append(int(np.bincount(v).argmax()) if v.size else -1 - i)
-        colour.append(lab[m.ravel()].mean(axis=0) if m.any() else np.zeros(3))
+        colour.append(lab[m.ravel()].mean(axis=0) / weight if m.any() else np.zeros(3))
 
     def root(i: int) -> int:
         while parent[i] != i:
@@ -166,8 +167,7 @@ def merge_along_chains(
         for j in range(i + 1, len(masks)):
             if host[i] != i or host[j] != j:
                 continue  # slivers go with their host
-            d = (colour[i] - colour[j]) / (cfg.lightness_weight, 1.0, 1.0)
-            if chain[i] == chain[j] and np.linalg.norm(d) < cfg.max_colour_dist:
+            if chain[i] == chain[j] and np.linalg.norm(colour[i] - colour[j]) < cfg.max_colour_dist:
                 parent[root(j)] = root(i)
     groups: dict[int, list[int]] = {}
     for i in range(len(masks)):
