@@ -485,11 +485,38 @@ def test_photo_augmentation_changes_pixels_not_labels(tiny_data):
     assert 0 < sum(grey) < 20  # a monochrome camera now and then (p 0.1)
     # the flag reaches the checkpoint's record
     run = tiny_data / "photo"
-    cfg = TrainCfg(steps=2, batch=2, val_frac=0.34, val_every=2, ckpt_every=2, photo_aug=True)
+    cfg = TrainCfg(
+        steps=2, batch=2, val_frac=0.34, val_every=2, ckpt_every=2, photo_aug=True, defocus=0.5
+    )
     train_fastseg(
         tiny_data / "ds", run, cfg, FastSegCfg(width=96, channels=(8, 16)), progress=False
     )
-    assert FastSeg.from_checkpoint(run / "best.pt").meta["photo_aug"] is True
+    meta = FastSeg.from_checkpoint(run / "best.pt").meta
+    assert meta["photo_aug"] is True and meta["defocus"] == 0.5
+
+
+def test_defocus_widens_the_edge_halo_and_keeps_labels():
+    from cablesort.perception.augment import augment as _augment
+
+    rgb = np.zeros((64, 96, 3), np.uint8)
+    rgb[:, 40:56] = 200  # a sharp vertical cable, 16 px wide
+    lab = np.zeros((64, 96), np.int32)
+    lab[:, 40:56] = 1
+
+    def halo(im: np.ndarray) -> float:  # px per row between 15 % and 85 % of the step
+        g = im[8:-8].astype(float).mean(axis=2)
+        return float(((g > 30) & (g < 170)).sum(axis=1).mean())
+
+    plain, blurred = [], []
+    for seed in range(30):
+        a, la = _augment(rgb, lab, np.random.default_rng(seed))
+        b, lb = _augment(rgb, lab, np.random.default_rng(seed), defocus=1.0)
+        assert np.array_equal(la, lb)  # the labels stay the geometric edge
+        # off by default: the same draws as before the option existed
+        assert np.array_equal(a, _augment(rgb, lab, np.random.default_rng(seed), defocus=0.0)[0])
+        plain.append(halo(a))
+        blurred.append(halo(b))
+    assert np.mean(blurred) > np.mean(plain) + 3  # σ 0.5-2 px spreads each edge (4.5 → 8.8 px)
 
 
 def test_zoom_enlarges_cables_in_the_training_batch(tiny_data):

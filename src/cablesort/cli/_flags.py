@@ -6,12 +6,14 @@ import argparse
 
 
 def add_model(p: argparse.ArgumentParser, default: str | None = "fastseg", what: str = "") -> None:
-    """``--model NAME`` (a registered segmenter; ``NAME+split`` too) and ``--checkpoint``."""
+    """``--model NAME`` (a registered segmenter; with post-step suffixes too) and
+    ``--checkpoint``."""
     p.add_argument(
         "--model",
         default=default,
-        help="segmenter: fastseg, mask2former, yolov8-seg, classical, or NAME+split / "
-        f"NAME+geo{what} (default: {default or 'all'})",
+        help="segmenter: fastseg, mask2former, yolov8-seg, classical, with post-steps "
+        f"+split / +geo / +edge, chained (e.g. fastseg+geo+edge){what} "
+        f"(default: {default or 'all'})",
     )
     p.add_argument("--checkpoint", default=None, help="its checkpoint (default: the shipped one)")
 

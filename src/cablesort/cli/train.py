@@ -55,6 +55,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="fastseg, with --photo-aug: probability of a monochrome image (default 0.1)",
     )
     p.add_argument(
+        "--defocus",
+        type=float,
+        default=0.0,
+        help="fastseg: probability of a defocus blur (sigma 0.5-2 px, labels unchanged: a real "
+        "camera's edge halo; 0 = off)",
+    )
+    p.add_argument(
         "--zoom",
         type=float,
         default=1.0,
@@ -152,6 +159,8 @@ def run(a: argparse.Namespace) -> None:
         raise CableSortError("--zoom: fastseg only, in [1, 4]")
     if a.grey != 0.1 and (not a.photo_aug or not 0.0 <= a.grey <= 1.0):
         raise CableSortError("--grey: with --photo-aug, in [0, 1]")
+    if a.defocus != 0.0 and (a.model != "fastseg" or not 0.0 <= a.defocus <= 1.0):
+        raise CableSortError("--defocus: fastseg only, in [0, 1]")
     adapter = make_adapter(a.model, model_cfg, fg_loss=a.fg_loss)
     cfg = TrainCfg(
         steps=a.steps,
@@ -163,6 +172,7 @@ def run(a: argparse.Namespace) -> None:
         photo_aug=a.photo_aug,
         zoom=a.zoom,
         grey=a.grey,
+        defocus=a.defocus,
     )
     log = train_model(adapter, a.data, a.out, cfg, init=a.init)
     print(f"trained to step {log.get('step')}: {log} -> {a.out}/best.pt, {a.out}/last.pt")

@@ -45,11 +45,19 @@ def augment(
     rng: np.random.Generator,
     photo: bool = False,
     grey: float = 0.1,
+    defocus: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One training augmentation of an image and its label image, for every trained model.
 
     Flips (labels too), colour/brightness jitter, a light blur (p 0.3), read noise; with
-    ``photo`` also :func:`photo_augment` and JPEG at quality 20-90 (p 0.3).
+    ``photo`` also :func:`photo_augment` and JPEG at quality 20-90 (p 0.3); with ``defocus``
+    > 0, a Gaussian blur of σ 0.5–2 px with that probability, the labels untouched.
+
+    The renderer's edges are as sharp as its 4× multisampling; a real lens, the demosaicing
+    and JPEG spread a cable's edge over 2–4 px. A network that never saw such a halo counts
+    all of it as cable (on the training hold-out, blurred with σ 1.5: foreground precision
+    0.946 → 0.898 at an unchanged recall). With ``defocus`` it learns the geometric edge,
+    which under blur lies at the halo's half-way colour.
 
     Args:
         rgb: (H, W, 3) uint8 image.
@@ -57,6 +65,7 @@ def augment(
         rng: Random generator.
         photo: Add what real photos bring beyond the renderer's range.
         grey: With ``photo``, the probability of a monochrome image.
+        defocus: Probability of a defocus blur (σ 0.5–2 px at the image's own size).
 
     Returns:
         (augmented (H, W, 3) uint8 image, its (H, W) labels).
@@ -69,6 +78,8 @@ def augment(
     x = x * rng.uniform(0.7, 1.3, 3) + rng.uniform(-25, 25)  # colour/brightness jitter
     if rng.uniform() < 0.3:
         x = cv2.GaussianBlur(x, (3, 3), rng.uniform(0.3, 1.0))
+    if defocus > 0 and rng.uniform() < defocus:
+        x = cv2.GaussianBlur(x, (0, 0), rng.uniform(0.5, 2.0), borderType=cv2.BORDER_REFLECT)
     if photo:
         x = photo_augment(x, rng, grey)
     x += rng.normal(0, rng.uniform(0, 6), x.shape)

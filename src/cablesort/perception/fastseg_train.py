@@ -43,6 +43,7 @@ def fastseg_batch(
     photo: bool = False,
     zoom: float = 1.0,
     grey: float = 0.1,
+    defocus: float = 0.0,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Images (B, 3, h, w), full-resolution labels (B, h, w), half-resolution labels.
 
@@ -52,7 +53,7 @@ def fastseg_batch(
     for path, anns, _ in items:
         rgb = read_rgb(path)
         lab = coco_labels(anns, rgb.shape[:2])
-        rgb, lab = augment(rgb, lab, rng, photo, grey)
+        rgb, lab = augment(rgb, lab, rng, photo, grey, defocus)
         size = net_size(*rgb.shape[:2], cfg.width)
         if size != rgb.shape[:2]:
             rgb = cv2.resize(rgb, (size[1], size[0]), interpolation=cv2.INTER_AREA)
@@ -148,7 +149,7 @@ class FastSegAdapter:
         x, y, y_half = (
             t.to(dev)
             for t in fastseg_batch(
-                items, self.cfg, rng, cfg.crop, cfg.photo_aug, cfg.zoom, cfg.grey
+                items, self.cfg, rng, cfg.crop, cfg.photo_aug, cfg.zoom, cfg.grey, cfg.defocus
             )
         )
         fg_logit, emb = self.net(x)

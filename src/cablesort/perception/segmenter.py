@@ -19,6 +19,8 @@ __all__ = [
     "min_area_px",
     "split_instances",
     "JunctionSplit",
+    "GeometricMerge",
+    "EdgeSnap",
     "register",
     "get_segmenter",
     "registered",
@@ -161,8 +163,33 @@ def merge_fragments(
     ]
 
 
-WRAPPERS = {"split": JunctionSplit, "geo": GeometricMerge}
-"""Post-steps any registered segmenter can take, as ``<name>+<suffix>``."""
+class EdgeSnap:
+    """Any :class:`Segmenter` whose mask boundaries with the background are snapped to the
+    colour edge (:func:`cablesort.perception.edge.snap_to_colour_edge`; named ``<name>+edge``):
+    for photos whose labels follow the colour change rather than the geometry."""
+
+    def __init__(self, inner: Segmenter) -> None:
+        self.inner = inner
+        self.name = f"{inner.name}+edge"
+
+    def predict(self, rgb: np.ndarray) -> list[Instance]:
+        """Instances of an (H, W, 3) uint8 RGB image, boundaries on the colour edge; a mask
+        left under the post-filter's smallest area (60 px at 640 wide) is dropped."""
+        from cablesort.perception.edge import snap_to_colour_edge
+
+        inst = self.inner.predict(rgb)
+        masks = snap_to_colour_edge(rgb, [i.mask for i in inst])
+        floor = min_area_px(PostFilterCfg(), rgb.shape[1])
+        return [
+            Instance(m, i.score, i.label)
+            for m, i in zip(masks, inst, strict=True)
+            if int(m.sum()) >= floor
+        ]
+
+
+WRAPPERS = {"split": JunctionSplit, "geo": GeometricMerge, "edge": EdgeSnap}
+"""Post-steps any registered segmenter can take, as ``<name>+<suffix>``; several chain left to
+right (``fastseg+geo+edge``)."""
 
 _REGISTRY: dict[str, Callable[[Path | None], Segmenter]] = {}
 
@@ -218,24 +245,26 @@ def _load_builtin() -> None:
 
 def get_segmenter(name: str, checkpoint: str | Path | None = None) -> Segmenter:
     """Build a registered segmenter; ``<name>+split`` wraps it in :class:`JunctionSplit`,
-    ``<name>+geo`` in :class:`GeometricMerge` (see :data:`WRAPPERS`).
+    ``<name>+geo`` in :class:`GeometricMerge`, ``<name>+edge`` in :class:`EdgeSnap` (see
+    :data:`WRAPPERS`); several suffixes apply left to right.
 
     Raises:
         SpecError: unknown name (listing the valid ones) or a missing checkpoint.
     """
     _load_builtin()
-    base, plus, suffix = name.partition("+")
-    if plus and suffix not in WRAPPERS:
-        raise SpecError(
-            "--model",
-            f"unknown model suffix {'+' + suffix!r}; there are: "
-            + ", ".join(f"+{k}" for k in WRAPPERS),
-        )
+    base, *suffixes = name.split("+")
+    for suffix in suffixes:
+        if suffix not in WRAPPERS:
+            raise SpecError(
+                "--model",
+                f"unknown model suffix {'+' + suffix!r}; there are: "
+                + ", ".join(f"+{k}" for k in WRAPPERS),
+            )
     if base not in _REGISTRY:
         raise SpecError(
             "--model",
             f"unknown model {base!r}; registered: {sorted(_REGISTRY)} (each also as <name>+split, "
-            "<name>+geo)",
+            "<name>+geo, <name>+edge, chained left to right)",
         )
     if checkpoint is not None and not Path(checkpoint).is_file():
         raise SpecError("--checkpoint", f"no such file: {checkpoint}")
@@ -243,4 +272,6 @@ def get_segmenter(name: str, checkpoint: str | Path | None = None) -> Segmenter:
 
     keep_freed_heap()  # CPU inference: no page faults for each image's feature maps
     seg = _REGISTRY[base](Path(checkpoint) if checkpoint else None)
-    return WRAPPERS[suffix](seg) if plus else seg
+    for suffix in suffixes:
+        seg = WRAPPERS[suffix](seg)
+    return seg

@@ -69,6 +69,8 @@ class TrainCfg:
             cropping (cables up to ``zoom`` times wider than the renderer's 5-11 px; a
             closer camera or a photo of thick cables). 1: off.
         grey: fastseg, with ``photo_aug``: the probability of a monochrome image.
+        defocus: fastseg: the probability of a defocus blur, σ 0.5–2 px, labels unchanged
+            (a camera's edge halo; :func:`cablesort.perception.augment.augment`). 0: off.
     """
 
     steps: int = 2000
@@ -85,6 +87,7 @@ class TrainCfg:
     photo_aug: bool = False
     zoom: float = 1.0
     grey: float = 0.1
+    defocus: float = 0.0
 
 
 def torch_device(name: str) -> torch.device:
@@ -222,6 +225,8 @@ def train_model(
         meta["zoom"] = cfg.zoom
     if cfg.photo_aug and cfg.grey != 0.1:
         meta["grey"] = cfg.grey
+    if cfg.defocus > 0:
+        meta["defocus"] = cfg.defocus
     last = run / "last.pt"
     if init is not None and not last.is_file():
         fresh = init_weights(net, init)
