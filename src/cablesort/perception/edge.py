@@ -23,13 +23,21 @@ __all__ = ["snap_to_colour_edge", "colour_edge_keep"]
 _K3 = np.ones((3, 3), np.uint8)
 
 
-def _local_mean(lab: np.ndarray, ref: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
-    """Mean Lab colour (H, W, 3) of the ``ref`` pixels in a ``window``² box around each pixel,
-    and where there is any (H, W) bool."""
-    r = ref.astype(np.float32)
-    n = cv2.boxFilter(r, -1, (window, window), normalize=False)
-    s = cv2.boxFilter(lab * r[..., None], -1, (window, window), normalize=False)
-    return s / np.maximum(n, 1e-6)[..., None], n > 0.5
+def _window_means(
+    lab: np.ndarray, ref: np.ndarray, rows: np.ndarray, cols: np.ndarray, window: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Mean colour (n, 3) of the ``ref`` pixels in the ``window``² box around each of the n
+    pixels (``rows``, ``cols``), from integral images, and whether the box holds any (n,)."""
+    h, w = ref.shape
+    r = ref.astype(np.uint8)
+    s = cv2.integral(lab * r[..., None], sdepth=cv2.CV_32S)  # (h + 1, w + 1, 3), exact sums
+    n = cv2.integral(r, sdepth=cv2.CV_32S)  # (h + 1, w + 1)
+    half = window // 2
+    r0, r1 = np.clip(rows - half, 0, h), np.clip(rows + half + 1, 0, h)
+    c0, c1 = np.clip(cols - half, 0, w), np.clip(cols + half + 1, 0, w)
+    count = n[r1, c1] - n[r0, c1] - n[r1, c0] + n[r0, c0]
+    total = (s[r1, c1] - s[r0, c1] - s[r1, c0] + s[r0, c0]).astype(np.float64)
+    return total / np.maximum(count, 1)[:, None], count > 0
 
 
 def colour_edge_keep(rgb: np.ndarray, fg: np.ndarray, window: int = 7) -> np.ndarray:
@@ -57,12 +65,17 @@ def colour_edge_keep(rgb: np.ndarray, fg: np.ndarray, window: int = 7) -> np.nda
     ref_out = (cv2.dilate(d1, _K3) > 0) & (d1 == 0)
     if not ref_out.any() or not ref_in.any():
         return fg
-    lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB).astype(np.float32)
-    mu_in, has_in = _local_mean(lab, ref_in, window)
-    mu_out, has_out = _local_mean(lab, ref_out, window)
-    d_in = np.linalg.norm(lab - mu_in, axis=2)
-    d_out = np.linalg.norm(lab - mu_out, axis=2)
-    return fg & ~(ring & has_in & has_out & (d_out < d_in))
+    rows, cols = np.nonzero(ring)
+    lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB)  # 8-bit Lab: L scaled to 0-255, a and b + 128
+    mu_in, has_in = _window_means(lab, ref_in, rows, cols, window)
+    mu_out, has_out = _window_means(lab, ref_out, rows, cols, window)
+    c = lab[rows, cols].astype(np.float64)
+    drop = (
+        has_in & has_out & (np.linalg.norm(c - mu_out, axis=1) < np.linalg.norm(c - mu_in, axis=1))
+    )
+    out = fg.copy()
+    out[rows[drop], cols[drop]] = False
+    return out
 
 
 def snap_to_colour_edge(
