@@ -123,8 +123,9 @@ class JunctionSplit:
 
 class GeometricMerge:
     """Any :class:`Segmenter` whose fragments of one cable are merged by geometric continuation
-    through crossings, gated by colour (:mod:`cablesort.structure.continuation`; named
-    ``<name>+geo``)."""
+    through crossings, gated by colour (:mod:`cablesort.structure.continuation`), and whose
+    instances holding two cable colours are cut in two (:mod:`cablesort.structure.colour_split`;
+    named ``<name>+geo``)."""
 
     def __init__(self, inner: Segmenter, cfg: object | None = None) -> None:
         from cablesort.structure.continuation import ContinuationCfg
@@ -134,7 +135,8 @@ class GeometricMerge:
         self.name = f"{inner.name}+geo"
 
     def predict(self, rgb: np.ndarray) -> list[Instance]:
-        """Instances of an (H, W, 3) uint8 RGB image, fragments of one cable merged."""
+        """Instances of an (H, W, 3) uint8 RGB image, fragments of one cable merged, two-colour
+        instances cut."""
         return merge_fragments(rgb, self.inner.predict(rgb), self.cfg)
 
 
@@ -142,18 +144,22 @@ def merge_fragments(
     rgb: np.ndarray, inst: list[Instance], cfg: object | None = None
 ) -> list[Instance]:
     """``inst`` with the fragments of one cable merged (slivers and straight-through chains
-    whose colours agree: :func:`cablesort.structure.continuation.merge_along_chains`); a
-    merged instance keeps the highest score of its parts.
+    whose colours agree: :func:`cablesort.structure.continuation.merge_along_chains`), then
+    any instance whose pixels hold two cable colours cut in two
+    (:func:`cablesort.structure.colour_split.split_by_colour`, unless ``cfg.colour_split`` is
+    off); a merged instance keeps the highest score of its parts, a cut one its score.
 
     Args:
         rgb: (H, W, 3) uint8 image the instances are of.
         inst: Instances.
         cfg: A :class:`cablesort.structure.continuation.ContinuationCfg` (default settings).
     """
-    from cablesort.structure.continuation import merge_along_chains
+    from cablesort.structure.colour_split import split_by_colour
+    from cablesort.structure.continuation import ContinuationCfg, merge_along_chains
 
+    cfg = cfg or ContinuationCfg()
     groups = merge_along_chains(rgb, [i.mask for i in inst], cfg)
-    return [
+    merged = [
         Instance(
             np.logical_or.reduce([inst[k].mask for k in g]),
             max(inst[k].score for k in g),
@@ -161,6 +167,10 @@ def merge_fragments(
         )
         for g in groups
     ]
+    if not cfg.colour_split:
+        return merged
+    parts = split_by_colour(rgb, [i.mask for i in merged], cfg)
+    return [Instance(p, i.score, i.label) for i, ps in zip(merged, parts, strict=True) for p in ps]
 
 
 class EdgeSnap:

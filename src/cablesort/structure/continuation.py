@@ -42,6 +42,11 @@ class ContinuationCfg:
         sliver_thin: ... and its thickness (90th percentile of its own distance transform)
             is at most this fraction of the neighbour's. 0 turns sliver absorption off.
         sliver_reach: Contact distance, px (at 640 px wide; scaled with the image width).
+        colour_split: After merging, cut an instance whose pixels form two cable-like colour
+            groups ``max_colour_dist`` or more apart
+            (:func:`cablesort.structure.colour_split.split_by_colour`).
+        colour_split_thin: Each colour group must be at least this fraction as thick as the
+            whole instance (a highlight or shaded side along one cable is thinner).
     """
 
     max_colour_dist: float = 30.0
@@ -51,6 +56,8 @@ class ContinuationCfg:
     sliver_contact: float = 0.5
     sliver_thin: float = 0.6
     sliver_reach: float = 3.0
+    colour_split: bool = True
+    colour_split_thin: float = 0.5
 
 
 def geometric_chains(

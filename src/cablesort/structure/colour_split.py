@@ -1,0 +1,126 @@
+"""Split an instance whose pixels hold two cable colours.
+
+The counterpart of :func:`cablesort.structure.continuation.merge_along_chains`: there,
+fragments merge when geometry continues them *and* their colours agree; here, one predicted
+instance is cut in two when its pixels form two colour groups that each look like a cable.
+A learned embedding sometimes gives two crossing or touching cables of different colours one
+group (on `classic` validation images most such merged pairs differ by 30 or more CIELAB units),
+and where they touch without an X-shaped skeleton the junction split cannot separate them.
+
+Per instance: its inner pixels (the mask eroded by one pixel: rim pixels mix with the table)
+are clustered in two by colour (2-means in OpenCV's 8-bit Lab, lightness divided by
+``lightness_weight`` as in the chain merge, started from the split along the principal axis,
+so the result is deterministic); the centres must lie ``max_colour_dist`` or more apart, the same
+bar the chain merge uses in the other direction. Rim pixels take the group of the nearest
+inner pixel, and pieces of a group under a quarter of ``min_area`` go to the other group. The
+split stands only if both groups look like cables: each at least ``min_area`` px, each at least
+``thin`` times as thick as the whole (a highlight or a shaded side along one cable is thinner),
+and each at least ``split.min_chain_widths`` widths long (area / width², as the junction split
+asks of a chain). Otherwise the instance stays whole.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from cablesort.structure.centerline import skeleton_width
+from cablesort.structure.continuation import ContinuationCfg
+
+__all__ = ["split_by_colour", "colour_centres"]
+
+_MAX_SAMPLES = 2000  # inner pixels the 2-means runs on (a fixed stride); all are then assigned
+
+
+def _thickness(mask: np.ndarray) -> float:
+    """90th percentile of the distance to the boundary, px (about half a cable's width)."""
+    dt = cv2.distanceTransform(np.pad(mask, 1).astype(np.uint8), cv2.DIST_L2, 3)
+    v = dt[dt > 0]
+    return float(np.percentile(v, 90)) if v.size else 0.0
+
+
+def colour_centres(lab: np.ndarray) -> np.ndarray:
+    """Centres (2, 3) of two colour groups of (n, 3) float32 colours: 2-means (OpenCV) started
+    from the split along the principal axis, on at most ``_MAX_SAMPLES`` of them (a fixed
+    stride). One colour gives the same centre twice."""
+    X = np.ascontiguousarray(lab[:: max(1, int(np.ceil(len(lab) / _MAX_SAMPLES)))], np.float32)
+    mu = X.mean(axis=0)
+    _, _, vt = np.linalg.svd(X - mu, full_matrices=False)
+    side = ((X - mu) @ vt[0] > 0).astype(np.int32)
+    if side.all() or not side.any():
+        return np.stack([mu, mu])
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.1)
+    _, _, C = cv2.kmeans(X, 2, side[:, None].copy(), crit, 1, cv2.KMEANS_USE_INITIAL_LABELS)
+    return C
+
+
+def split_by_colour(
+    rgb: np.ndarray, masks: list[np.ndarray], cfg: ContinuationCfg | None = None
+) -> list[list[np.ndarray]]:
+    """Per instance, its parts by colour: ``[mask]``, or two masks that partition it.
+
+    Args:
+        rgb: (H, W, 3) uint8 image.
+        masks: (H, W) bool instance masks.
+        cfg: Settings (``max_colour_dist``, ``lightness_weight``, ``min_area`` at 640 px wide and
+            scaled by area, ``colour_split_thin``, ``split.min_chain_widths``).
+    """
+    cfg = cfg or ContinuationCfg()
+    out: list[list[np.ndarray]] = []
+    if not masks:
+        return out
+    W = rgb.shape[1]
+    min_area = cfg.min_area * (W / 640.0) ** 2
+    weight = np.array([cfg.lightness_weight, 1.0, 1.0], np.float32)
+    kernel = np.ones((3, 3), np.uint8)
+    lab: np.ndarray | None = None
+    for m in masks:
+        out.append([m])
+        rows = np.flatnonzero(m.any(axis=1))
+        if not len(rows):
+            continue
+        cols = np.flatnonzero(m[rows[0] : rows[-1] + 1].any(axis=0))
+        r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        mc = m[r0:r1, c0:c1]
+        if mc.sum() < 2 * min_area:
+            continue
+        core = cv2.erode(mc.astype(np.uint8), kernel).astype(bool)
+        if core.sum() < min_area:
+            continue
+        if lab is None:  # once per image, when first needed
+            lab = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2LAB)
+        X = lab[r0:r1, c0:c1][core].astype(np.float32) / weight
+        C = colour_centres(X)
+        if np.linalg.norm(C[0] - C[1]) < cfg.max_colour_dist:
+            continue
+        group = np.zeros(mc.shape, np.int32)  # every inner pixel to the nearer centre
+        group[core] = 1 + (((X - C[1]) ** 2).sum(axis=1) < ((X - C[0]) ** 2).sum(axis=1))
+        rest = mc & ~core
+        if rest.any():  # rim pixels: the group of the nearest inner pixel
+            _, near = cv2.distanceTransformWithLabels(
+                (~core).astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
+            )
+            lut = np.zeros(int(near.max()) + 1, np.int32)
+            lut[near[core]] = group[core]
+            group[rest] = lut[near[rest]]
+        for k in (1, 2):  # small pieces of one group go to the other
+            n, cc, st, _ = cv2.connectedComponentsWithStats(
+                (group == k).astype(np.uint8), connectivity=8
+            )
+            for c in np.flatnonzero(st[1:, cv2.CC_STAT_AREA] < min_area / 4) + 1:
+                group[cc == c] = 3 - k
+        parts = [group == 1, group == 2]
+        if min(int(p.sum()) for p in parts) < min_area:
+            continue
+        if min(_thickness(p) for p in parts) < cfg.colour_split_thin * _thickness(mc):
+            continue
+        long = cfg.split.min_chain_widths
+        if min(p.sum() / max(skeleton_width(p)[1], 2.0) ** 2 for p in parts) < long:
+            continue
+        full = []
+        for p in parts:
+            f = np.zeros_like(m)
+            f[r0:r1, c0:c1] = p
+            full.append(f)
+        out[-1] = full
+    return out

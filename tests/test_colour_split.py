@@ -1,0 +1,93 @@
+"""Colour split: one mask over two touching cables of different colours is cut in two; one
+cable in light and shade, or with a highlight along it, stays whole."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from cablesort.perception.segmenter import Instance, merge_fragments
+from cablesort.structure.colour_split import split_by_colour
+from cablesort.structure.continuation import ContinuationCfg
+
+H, W = 360, 480
+
+
+def _thick(poly: list[list[float]], width: int = 11) -> np.ndarray:
+    img = np.zeros((H, W), np.uint8)
+    cv2.polylines(img, [np.rint(np.array(poly)).astype(np.int32)], False, 1, width, cv2.LINE_AA)
+    return img > 0
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    return float((a & b).sum() / (a | b).sum())
+
+
+def _two_touching_cables() -> tuple[np.ndarray, np.ndarray]:
+    """A red cable and a blue one that run side by side over 120 px and part as a V: one
+    connected mask whose skeleton has no X, so the junction split cannot cut it."""
+    a = _thick([[40, 200], [200, 190], [320, 190], [440, 90]])
+    b = _thick([[40, 168], [200, 179], [320, 179], [440, 300]]) & ~a
+    return a, b
+
+
+def test_two_touching_cables_of_different_colours_in_one_mask_are_cut_in_two():
+    a, b = _two_touching_cables()
+    rgb = np.full((H, W, 3), 90, np.uint8)
+    rgb[a], rgb[b] = (210, 40, 40), (40, 70, 210)
+    parts = split_by_colour(rgb, [a | b])[0]
+    assert len(parts) == 2
+    best = sorted(max(_iou(p, t) for p in parts) for t in (a, b))
+    assert best[0] > 0.9
+    assert not (parts[0] & parts[1]).any() and ((parts[0] | parts[1]) == (a | b)).all()
+
+
+def test_merge_fragments_cuts_the_merged_pair_unless_colour_split_is_off():
+    a, b = _two_touching_cables()
+    rgb = np.full((H, W, 3), 90, np.uint8)
+    rgb[a], rgb[b] = (210, 40, 40), (40, 70, 210)
+    one = [Instance(a | b, 0.9)]
+    assert len(merge_fragments(rgb, one)) == 2
+    assert len(merge_fragments(rgb, one, ContinuationCfg(colour_split=False))) == 1
+
+
+def test_two_cables_of_one_colour_are_left_to_geometry():
+    a, b = _two_touching_cables()
+    rgb = np.full((H, W, 3), 90, np.uint8)
+    rgb[a | b] = (210, 40, 40)
+    assert len(split_by_colour(rgb, [a | b])[0]) == 1
+
+
+def test_one_cable_in_light_and_shade_stays_one():
+    """Lightness counts half (as in the chain merge, whose test uses the same red): a red
+    cable whose far half lies in shadow, 32 % darker, more than 30 plain Lab units from its
+    lit half, is one cable."""
+    m = _thick([[40, 180], [440, 180]], 13)
+    rgb = np.full((H, W, 3), 90, np.uint8)
+    ramp = np.clip((np.arange(W) - 200) / 40.0, 0, 1)[None, :, None]  # shade from x = 200 on
+    red = np.array([220, 60, 50], float)
+    img = red * (1 - 0.32 * ramp) * np.ones((H, 1, 1))
+    rgb[m] = img[m].astype(np.uint8)
+    lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB).astype(float)
+    left, right = m & (np.arange(W) < 180)[None], m & (np.arange(W) > 260)[None]
+    assert np.linalg.norm(lab[left].mean(0) - lab[right].mean(0)) > 30  # plain Lab would cut
+    assert len(split_by_colour(rgb, [m])[0]) == 1
+
+
+def test_a_highlight_along_one_cable_stays_part_of_it():
+    """A white specular streak 3 px wide down the middle of a dark cable: two colour groups
+    far apart, but one of them is much thinner than the cable."""
+    m = _thick([[40, 180], [440, 180]], 15)
+    streak = _thick([[40, 180], [440, 180]], 3) & m
+    rgb = np.full((H, W, 3), 90, np.uint8)
+    rgb[m] = (30, 30, 120)
+    rgb[streak] = (245, 245, 245)
+    assert len(split_by_colour(rgb, [m])[0]) == 1
+
+
+def test_a_small_instance_is_never_cut():
+    a = _thick([[40, 200], [90, 200]])
+    b = _thick([[40, 188], [90, 188]]) & ~a
+    rgb = np.full((H, W, 3), 90, np.uint8)
+    rgb[a], rgb[b] = (210, 40, 40), (40, 70, 210)
+    assert len(split_by_colour(rgb, [a | b])[0]) == 1  # under twice the 800 px minimum
