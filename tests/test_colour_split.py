@@ -91,3 +91,20 @@ def test_a_small_instance_is_never_cut():
     rgb = np.full((H, W, 3), 90, np.uint8)
     rgb[a], rgb[b] = (210, 40, 40), (40, 70, 210)
     assert len(split_by_colour(rgb, [a | b])[0]) == 1  # under twice the 800 px minimum
+
+
+def test_geo_drops_what_is_too_short_for_a_cable():
+    """A box 60 px square (one width long) is not a cable; a cable 400 px long and 11 wide
+    (about 36 widths) is; ``min_length_widths=0`` keeps both."""
+    from cablesort.structure.centerline import length_in_widths
+
+    cable = _thick([[40, 300], [440, 300]])
+    box = np.zeros((H, W), bool)
+    box[40:100, 200:260] = True
+    assert length_in_widths(box) < 3 and length_in_widths(cable) > 25
+    rgb = np.full((H, W, 3), 90, np.uint8)
+    rgb[cable], rgb[box] = (210, 40, 40), (40, 70, 210)
+    inst = [Instance(cable, 0.9), Instance(box, 0.9)]
+    kept = merge_fragments(rgb, inst)
+    assert len(kept) == 1 and (kept[0].mask == cable).all()
+    assert len(merge_fragments(rgb, inst, ContinuationCfg(min_length_widths=0))) == 2

@@ -107,6 +107,28 @@ def test_tiny_training_lowers_the_loss_and_checkpoints_round_trip(tiny_data):
     assert iio.imread(figs[0]).shape == (480, 2 * 640, 3)
 
 
+def test_bench_table2_with_several_models_draws_one_grid_of_all(tiny_data, capsys):
+    """``--model A B`` benchmarks both in one run, so the Fig. 3 grids hold every panel even
+    where the panel files of an earlier run are gone (they are not committed)."""
+    from cablesort.cli import main
+
+    out = tiny_data / "t2many"
+    assert (
+        main(
+            ["bench", "table2", "--data", str(tiny_data / "ds"), "--out", str(out)]
+            + ["--model", "classical", "classical+split"]
+        )
+        == 0
+    )
+    summ = json.loads((out / "table2.summary.json").read_text())
+    assert set(summ) == {"classical", "classical+split"}
+    import imageio.v3 as iio
+
+    grid = iio.imread(sorted((out / "fig3").glob("*.jpg"))[0])
+    assert grid.shape[1] == 3 * 640  # ground truth and both models
+    assert "classical+split" in capsys.readouterr().out
+
+
 def test_corrupt_checkpoint_is_a_one_line_error(tmp_path):
     from cablesort.errors import SpecError
 

@@ -5,12 +5,15 @@ from __future__ import annotations
 import argparse
 
 
-def add_model(p: argparse.ArgumentParser, default: str | None = "fastseg", what: str = "") -> None:
-    """``--model NAME`` (a registered segmenter; with post-step suffixes too) and
-    ``--checkpoint``."""
+def add_model(
+    p: argparse.ArgumentParser, default: str | None = "fastseg", what: str = "", many: bool = False
+) -> None:
+    """``--model NAME`` (a registered segmenter; with post-step suffixes too; several names with
+    ``many``) and ``--checkpoint``."""
     p.add_argument(
         "--model",
         default=default,
+        nargs="+" if many else None,
         help="segmenter: fastseg, mask2former, yolov8-seg, classical, with post-steps "
         f"+split / +geo / +edge, chained (e.g. fastseg+geo+edge){what} "
         f"(default: {default or 'all'})",

@@ -73,7 +73,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     t2 = bs.add_parser("table2", help="Table II: SemIoU, InstmIoU, F1, AP, FPS per model")
     t2.add_argument("--data", required=True, help="dataset folder (the val split)")
-    add_model(t2, None, "; default: every registered model")
+    add_model(
+        t2,
+        None,
+        "; several run one after the other and share the Fig. 3 grids; default: every "
+        "registered model",
+        many=True,
+    )
     t2.add_argument("--limit", type=int, default=None, help="at most N images")
     add_out(t2, "out/bench")
     t2.set_defaults(func=_table2)
@@ -238,7 +244,7 @@ def _table2(a: argparse.Namespace) -> None:
     from cablesort.bench.table2 import bench_table2, format_table2
     from cablesort.perception.segmenter import registered
 
-    names = [a.model] if a.model is not None else registered()
+    names = a.model if a.model is not None else registered()
     models = [(n, a.checkpoint) for n in names]
     print(format_table2(bench_table2(a.data, a.out, models, limit=a.limit)))
     print(f"-> {a.out}/table2.summary.json")

@@ -147,13 +147,15 @@ def merge_fragments(
     whose colours agree: :func:`cablesort.structure.continuation.merge_along_chains`), then
     any instance whose pixels hold two cable colours cut in two
     (:func:`cablesort.structure.colour_split.split_by_colour`, unless ``cfg.colour_split`` is
-    off); a merged instance keeps the highest score of its parts, a cut one its score.
+    off), and instances too short for a cable (``cfg.min_length_widths``) dropped; a merged
+    instance keeps the highest score of its parts, a cut one its score.
 
     Args:
         rgb: (H, W, 3) uint8 image the instances are of.
         inst: Instances.
         cfg: A :class:`cablesort.structure.continuation.ContinuationCfg` (default settings).
     """
+    from cablesort.structure.centerline import length_in_widths
     from cablesort.structure.colour_split import split_by_colour
     from cablesort.structure.continuation import ContinuationCfg, merge_along_chains
 
@@ -167,10 +169,14 @@ def merge_fragments(
         )
         for g in groups
     ]
-    if not cfg.colour_split:
-        return merged
-    parts = split_by_colour(rgb, [i.mask for i in merged], cfg)
-    return [Instance(p, i.score, i.label) for i, ps in zip(merged, parts, strict=True) for p in ps]
+    if cfg.colour_split:
+        parts = split_by_colour(rgb, [i.mask for i in merged], cfg)
+        merged = [
+            Instance(p, i.score, i.label) for i, ps in zip(merged, parts, strict=True) for p in ps
+        ]
+    if cfg.min_length_widths > 0:
+        merged = [i for i in merged if length_in_widths(i.mask) >= cfg.min_length_widths]
+    return merged
 
 
 class EdgeSnap:

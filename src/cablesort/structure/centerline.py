@@ -26,6 +26,7 @@ __all__ = [
     "trace_skeleton",
     "skeleton_junctions",
     "skeleton_width",
+    "length_in_widths",
     "junction_radius",
 ]
 
@@ -232,6 +233,18 @@ def skeleton_width(part: np.ndarray) -> tuple[np.ndarray, float]:
     skel = skeletonize(part)
     sk = np.argwhere(skel)
     return skel, float(2 * np.median(dist[sk[:, 0], sk[:, 1]]) - 1) if len(sk) else 1.0
+
+
+def length_in_widths(mask: np.ndarray) -> float:
+    """How many of its own widths long a mask is: area / width² (width from
+    :func:`skeleton_width`, at least 2 px). A cable is tens of widths long; a box, a blob of
+    paint or a printed glyph a few. 0 for an empty mask."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if not len(rows):
+        return 0.0
+    cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
+    crop = mask[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+    return float(crop.sum() / max(skeleton_width(crop)[1], 2.0) ** 2)
 
 
 def junction_radius(width: float) -> float:

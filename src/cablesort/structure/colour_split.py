@@ -24,7 +24,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from cablesort.structure.centerline import skeleton_width
+from cablesort.structure.centerline import length_in_widths
 from cablesort.structure.continuation import ContinuationCfg
 
 __all__ = ["split_by_colour", "colour_centres"]
@@ -107,15 +107,15 @@ def split_by_colour(
             n, cc, st, _ = cv2.connectedComponentsWithStats(
                 (group == k).astype(np.uint8), connectivity=8
             )
-            for c in np.flatnonzero(st[1:, cv2.CC_STAT_AREA] < min_area / 4) + 1:
-                group[cc == c] = 3 - k
+            small = st[:, cv2.CC_STAT_AREA] < min_area / 4
+            small[0] = False  # the background of this group
+            group[small[cc]] = 3 - k
         parts = [group == 1, group == 2]
         if min(int(p.sum()) for p in parts) < min_area:
             continue
         if min(_thickness(p) for p in parts) < cfg.colour_split_thin * _thickness(mc):
             continue
-        long = cfg.split.min_chain_widths
-        if min(p.sum() / max(skeleton_width(p)[1], 2.0) ** 2 for p in parts) < long:
+        if min(length_in_widths(p) for p in parts) < cfg.split.min_chain_widths:
             continue
         full = []
         for p in parts:

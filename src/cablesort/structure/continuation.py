@@ -47,6 +47,9 @@ class ContinuationCfg:
             (:func:`cablesort.structure.colour_split.split_by_colour`).
         colour_split_thin: Each colour group must be at least this fraction as thick as the
             whole instance (a highlight or shaded side along one cable is thinner).
+        min_length_widths: Last, an instance less than this many of its widths long
+            (:func:`cablesort.structure.centerline.length_in_widths`) is not a cable and is
+            dropped: a box, a blob of paint, a printed glyph. 0 keeps every instance.
     """
 
     max_colour_dist: float = 30.0
@@ -58,6 +61,7 @@ class ContinuationCfg:
     sliver_reach: float = 3.0
     colour_split: bool = True
     colour_split_thin: float = 0.5
+    min_length_widths: float = 10.0
 
 
 def geometric_chains(
