@@ -108,3 +108,15 @@ def test_geo_drops_what_is_too_short_for_a_cable():
     kept = merge_fragments(rgb, inst)
     assert len(kept) == 1 and (kept[0].mask == cable).all()
     assert len(merge_fragments(rgb, inst, ContinuationCfg(min_length_widths=0))) == 2
+
+
+def test_long_enough_agrees_with_the_skeleton_measure():
+    from cablesort.structure.centerline import length_in_widths, long_enough
+
+    box = np.zeros((H, W), bool)
+    box[40:100, 200:260] = True
+    shapes = [_thick([[40, 300], [440, 300]]), box, _thick([[40, 40], [120, 60]], 9)]
+    shapes.append(np.zeros((H, W), bool))
+    for m in shapes:
+        for n in (1, 5, 10, 30):
+            assert long_enough(m, n) == (length_in_widths(m) >= n)

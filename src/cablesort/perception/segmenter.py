@@ -155,7 +155,7 @@ def merge_fragments(
         inst: Instances.
         cfg: A :class:`cablesort.structure.continuation.ContinuationCfg` (default settings).
     """
-    from cablesort.structure.centerline import length_in_widths
+    from cablesort.structure.centerline import long_enough
     from cablesort.structure.colour_split import split_by_colour
     from cablesort.structure.continuation import ContinuationCfg, merge_along_chains
 
@@ -175,7 +175,7 @@ def merge_fragments(
             Instance(p, i.score, i.label) for i, ps in zip(merged, parts, strict=True) for p in ps
         ]
     if cfg.min_length_widths > 0:
-        merged = [i for i in merged if length_in_widths(i.mask) >= cfg.min_length_widths]
+        merged = [i for i in merged if long_enough(i.mask, cfg.min_length_widths)]
     return merged
 
 

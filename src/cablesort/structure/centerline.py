@@ -27,6 +27,7 @@ __all__ = [
     "skeleton_junctions",
     "skeleton_width",
     "length_in_widths",
+    "long_enough",
     "junction_radius",
 ]
 
@@ -245,6 +246,21 @@ def length_in_widths(mask: np.ndarray) -> float:
     cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
     crop = mask[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
     return float(crop.sum() / max(skeleton_width(crop)[1], 2.0) ** 2)
+
+
+def long_enough(mask: np.ndarray, widths: float) -> bool:
+    """``length_in_widths(mask) >= widths``, skipping the skeleton where the mask's largest
+    distance to its boundary already bounds its width (the skeleton's median distance is at
+    most the largest): most cables are decided by one distance transform."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if not len(rows):
+        return widths <= 0
+    cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
+    crop = mask[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+    dmax = float(cv2.distanceTransform(np.pad(crop, 1).astype(np.uint8), cv2.DIST_L2, 5).max())
+    if crop.sum() / max(2 * dmax - 1, 2.0) ** 2 >= widths:
+        return True
+    return length_in_widths(crop) >= widths
 
 
 def junction_radius(width: float) -> float:
