@@ -434,11 +434,13 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
     # pixel-count thresholds hold at `width` (the post-filter's at its `ref_width`); an image of
     # another size scales them by area
     lab = _absorb_small_pieces(lab, int(round(cfg.min_piece * (w / cfg.width) ** 2)))
+    from cablesort.structure.centerline import half_thickness
+
     insts = []
     max_hw = cfg.max_half_width * w / cfg.width if cfg.max_half_width > 0 else np.inf
     for k in range(1, len(C) + 1):
         m = lab == k
-        if m.any() and (max_hw == np.inf or _half_width(m) <= max_hw):
+        if m.any() and (max_hw == np.inf or half_thickness(m) <= max_hw):
             insts.append(Instance(m, float(fg[m].mean())))
     if cfg.post.split_junctions:  # here, where the embeddings can veto a split
         min_area = min_area_px(cfg.post, w)
@@ -483,17 +485,6 @@ def _sample_bilinear(
     top = e[i] * (1 - fx) + e[i + 1] * fx
     bot = e[i + w] * (1 - fx) + e[i + w + 1] * fx
     return top * (1 - fy) + bot * fy
-
-
-def _half_width(mask: np.ndarray) -> float:
-    """90th percentile of the distance to the mask boundary, px (a cable: about half its width;
-    a blob on the table: much more)."""
-    import cv2
-
-    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-    crop = np.pad(mask[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1], 1).astype(np.uint8)
-    dt = cv2.distanceTransform(crop, cv2.DIST_L2, 3)
-    return float(np.percentile(dt[crop > 0], 90))
 
 
 def _absorb_small_pieces(lab: np.ndarray, min_piece: int) -> np.ndarray:

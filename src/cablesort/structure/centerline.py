@@ -26,6 +26,7 @@ __all__ = [
     "trace_skeleton",
     "skeleton_junctions",
     "skeleton_width",
+    "half_thickness",
     "length_in_widths",
     "long_enough",
     "junction_radius",
@@ -236,15 +237,33 @@ def skeleton_width(part: np.ndarray) -> tuple[np.ndarray, float]:
     return skel, float(2 * np.median(dist[sk[:, 0], sk[:, 1]]) - 1) if len(sk) else 1.0
 
 
+def _bbox_crop(mask: np.ndarray) -> np.ndarray | None:
+    """``mask`` cut to the bounding box of its pixels (None when it has none)."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if not len(rows):
+        return None
+    cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
+    return mask[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+
+
+def half_thickness(mask: np.ndarray) -> float:
+    """90th percentile of the distance to the mask's boundary, px: about half a cable's width,
+    much more for a blob (0 for an empty mask)."""
+    crop = _bbox_crop(mask)
+    if crop is None:
+        return 0.0
+    padded = np.pad(crop, 1).astype(np.uint8)
+    dt = cv2.distanceTransform(padded, cv2.DIST_L2, 3)
+    return float(np.percentile(dt[padded > 0], 90))
+
+
 def length_in_widths(mask: np.ndarray) -> float:
     """How many of its own widths long a mask is: area / width² (width from
     :func:`skeleton_width`, at least 2 px). A cable is tens of widths long; a box, a blob of
     paint or a printed glyph a few. 0 for an empty mask."""
-    rows = np.flatnonzero(mask.any(axis=1))
-    if not len(rows):
+    crop = _bbox_crop(mask)
+    if crop is None:
         return 0.0
-    cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
-    crop = mask[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
     return float(crop.sum() / max(skeleton_width(crop)[1], 2.0) ** 2)
 
 
@@ -252,11 +271,9 @@ def long_enough(mask: np.ndarray, widths: float) -> bool:
     """``length_in_widths(mask) >= widths``, skipping the skeleton where the mask's largest
     distance to its boundary already bounds its width (the skeleton's median distance is at
     most the largest): most cables are decided by one distance transform."""
-    rows = np.flatnonzero(mask.any(axis=1))
-    if not len(rows):
+    crop = _bbox_crop(mask)
+    if crop is None:
         return widths <= 0
-    cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
-    crop = mask[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
     dmax = float(cv2.distanceTransform(np.pad(crop, 1).astype(np.uint8), cv2.DIST_L2, 5).max())
     if crop.sum() / max(2 * dmax - 1, 2.0) ** 2 >= widths:
         return True

@@ -13,10 +13,10 @@ are clustered in two by colour (2-means in OpenCV's 8-bit Lab, lightness divided
 so the result is deterministic); the centres must lie ``max_colour_dist`` or more apart, the same
 bar the chain merge uses in the other direction. Rim pixels take the group of the nearest
 inner pixel, and pieces of a group under a quarter of ``min_area`` go to the other group. The
-split stands only if both groups look like cables: each at least ``min_area`` px, each at least
-``thin`` times as thick as the whole (a highlight or a shaded side along one cable is thinner),
-and each at least ``split.min_chain_widths`` widths long (area / width², as the junction split
-asks of a chain). Otherwise the instance stays whole.
+split stands only if both groups look like cables: each at least ``min_area`` px, each at
+least ``colour_split_thin`` times as thick as the whole (a highlight or a shaded side along one
+cable is thinner), and each at least ``split.min_chain_widths`` widths long (area / width², as
+the junction split asks of a chain). Otherwise the instance stays whole.
 """
 
 from __future__ import annotations
@@ -24,19 +24,12 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from cablesort.structure.centerline import length_in_widths
+from cablesort.structure.centerline import half_thickness, length_in_widths
 from cablesort.structure.continuation import ContinuationCfg
 
 __all__ = ["split_by_colour", "colour_centres"]
 
 _MAX_SAMPLES = 2000  # inner pixels the 2-means runs on (a fixed stride); all are then assigned
-
-
-def _thickness(mask: np.ndarray) -> float:
-    """90th percentile of the distance to the boundary, px (about half a cable's width)."""
-    dt = cv2.distanceTransform(np.pad(mask, 1).astype(np.uint8), cv2.DIST_L2, 3)
-    v = dt[dt > 0]
-    return float(np.percentile(v, 90)) if v.size else 0.0
 
 
 def colour_centres(lab: np.ndarray) -> np.ndarray:
@@ -113,7 +106,7 @@ def split_by_colour(
         parts = [group == 1, group == 2]
         if min(int(p.sum()) for p in parts) < min_area:
             continue
-        if min(_thickness(p) for p in parts) < cfg.colour_split_thin * _thickness(mc):
+        if min(half_thickness(p) for p in parts) < cfg.colour_split_thin * half_thickness(mc):
             continue
         if min(length_in_widths(p) for p in parts) < cfg.split.min_chain_widths:
             continue

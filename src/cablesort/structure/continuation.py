@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from cablesort.structure.centerline import half_thickness
 from cablesort.structure.split import SplitCfg, split_at_junctions
 
 __all__ = ["ContinuationCfg", "absorb_slivers", "geometric_chains", "merge_along_chains"]
@@ -109,9 +110,7 @@ def absorb_slivers(masks: list[np.ndarray], cfg: ContinuationCfg | None = None) 
             continue
         r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
         boxes.append((r0, r1, c0, c1))
-        crop = np.pad(m[r0:r1, c0:c1], 1).astype(np.uint8)
-        dt = cv2.distanceTransform(crop, cv2.DIST_L2, 3)
-        thick.append(float(np.percentile(dt[crop > 0], 90)))
+        thick.append(half_thickness(m[r0:r1, c0:c1]))
     for i, m in enumerate(masks):
         if boxes[i] is None:
             continue
