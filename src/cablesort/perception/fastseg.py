@@ -23,6 +23,7 @@ from torch import nn
 
 from cablesort.errors import SpecError
 from cablesort.models import shipped_checkpoint
+from cablesort.perception.fastops import cat_conv, upsample_bilinear
 from cablesort.perception.instance import Instance
 from cablesort.perception.segmenter import (
     PostFilterCfg,
@@ -181,14 +182,12 @@ class FastSegNet(nn.Module):
         if len(self.deep):
             x = self._context(x)
         for i in reversed(range(len(self.up))):
-            x = F.interpolate(x, size=skips[i].shape[-2:], mode="bilinear", align_corners=False)
-            x = _cat_conv(self.up[i], x, skips[i])
+            x = upsample_bilinear(x, skips[i].shape[-2:])
+            x = cat_conv(self.up[i], x, skips[i])
         for blk in self.refine:
             x = x + blk(x)
-        up = F.interpolate(
-            self.squeeze(x), size=img.shape[-2:], mode="bilinear", align_corners=False
-        )
-        fg = _cat_conv(self.fg, up, self.full(img))[:, 0]
+        up = upsample_bilinear(self.squeeze(x), img.shape[-2:])
+        fg = cat_conv(self.fg, up, self.full(img))[:, 0]
         return fg, self.emb(x)
 
     def _context(self, x: torch.Tensor) -> torch.Tensor:
@@ -198,26 +197,9 @@ class FastSegNet(nn.Module):
             feats.append(blk(F.max_pool2d(feats[-1], 2)))
         y = feats[-1]
         for i in reversed(range(len(self.deep))):
-            up = F.interpolate(y, size=feats[i].shape[-2:], mode="bilinear", align_corners=False)
+            up = upsample_bilinear(y, feats[i].shape[-2:])
             y = feats[i] + self.deep_up[i](torch.cat([up, feats[i]], dim=1))
         return y
-
-
-def _cat_conv(seq: nn.Sequential, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """``seq(torch.cat([a, b], dim=1))`` for a ``seq`` that starts with a bias-free 3×3
-    convolution, computed as the sum of that convolution's halves over ``a`` and ``b``: the same
-    function and weights, without the concatenated copy (network forward at 640×480, median
-    of 80 interleaved calls: 61 → 58 ms on 2 threads, 132 → 125 ms on 1)."""
-    conv = seq[0]
-    na = a.shape[1]
-    w = conv.weight
-    cl = torch.channels_last if a.is_contiguous(memory_format=torch.channels_last) else None
-    wa, wb = w[:, :na], w[:, na:]
-    if cl is not None:  # a sliced channels-last weight would take a slow convolution path
-        wa, wb = wa.contiguous(memory_format=cl), wb.contiguous(memory_format=cl)
-    y = F.conv2d(a, wa, padding=conv.padding)
-    y = y + F.conv2d(b, wb, padding=conv.padding)
-    return seq[1:](y)
 
 
 def discriminative_loss(
@@ -357,12 +339,12 @@ class FastSeg:
         x = to_tensor(rgb, net_size(h, w, self.cfg.width)).to(w0.device)
         if w0.is_contiguous(memory_format=torch.channels_last):
             x = x.contiguous(memory_format=torch.channels_last)
-        fg, emb = self.net(x)
-        fg, emb = fg.contiguous().cpu(), emb.contiguous().cpu()
-        fg = fg[0].numpy()
-        if fg.shape != (h, w):
-            fg = cv2.resize(fg, (w, h), interpolation=cv2.INTER_LINEAR)
-        return 1 / (1 + np.exp(-fg)), emb[0].numpy()
+        logit, emb = self.net(x)
+        emb = emb.contiguous().cpu()[0].numpy()
+        if tuple(logit.shape[-2:]) == (h, w):  # the sigmoid on torch's threads
+            return torch.sigmoid(logit[0]).contiguous().cpu().numpy(), emb
+        fg = cv2.resize(logit[0].contiguous().cpu().numpy(), (w, h), interpolation=cv2.INTER_LINEAR)
+        return 1 / (1 + np.exp(-fg)), emb
 
     def predict(self, rgb: np.ndarray) -> list[Instance]:
         """Instances of an (H, W, 3) uint8 RGB image of any size."""
@@ -404,6 +386,7 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
     ``core_threshold`` 0 every foreground pixel is assigned by its embedding.
     """
     import cv2
+    from scipy.spatial.distance import cdist
 
     h, w = fg.shape
     fg_lo = cv2.resize(fg, (emb.shape[2], emb.shape[1]), interpolation=cv2.INTER_AREA)
@@ -422,7 +405,7 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
             core = on
     E = _sample_bilinear(emb, *np.nonzero(core), (h, w))  # (n, D)
     lab = np.zeros((h, w), np.int32)
-    lab[core] = 1 + np.linalg.norm(E[:, None, :] - C[None], axis=2).argmin(axis=1)
+    lab[core] = 1 + cdist(E, C, "sqeuclidean").argmin(axis=1)  # nearest centre
     rest = on & ~core
     if rest.any():  # label of the nearest core pixel (OpenCV's 5x5 L2 approximation)
         _, near = cv2.distanceTransformWithLabels(
