@@ -158,6 +158,7 @@ def merge_fragments(
     from cablesort.structure.centerline import long_enough
     from cablesort.structure.colour_split import split_by_colour
     from cablesort.structure.continuation import ContinuationCfg, merge_along_chains
+    from cablesort.structure.ring import closed_ring
 
     cfg = cfg or ContinuationCfg()
     groups = merge_along_chains(rgb, [i.mask for i in inst], cfg)
@@ -176,6 +177,8 @@ def merge_fragments(
         ]
     if cfg.min_length_widths > 0:
         merged = [i for i in merged if long_enough(i.mask, cfg.min_length_widths)]
+    if cfg.ring_tail_widths > 0:
+        merged = [i for i in merged if not closed_ring(i.mask, cfg.ring_tail_widths)]
     return merged
 
 

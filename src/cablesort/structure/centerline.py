@@ -29,6 +29,8 @@ __all__ = [
     "half_thickness",
     "length_in_widths",
     "long_enough",
+    "skeleton_ends",
+    "prune_free_ends",
     "junction_radius",
 ]
 
@@ -183,6 +185,41 @@ _BRANCHES = np.array(
 _DEGREE = np.array([bin(c).count("1") for c in range(256)], np.uint8)
 
 
+def _ring_codes(pad: np.ndarray, pix: np.ndarray) -> np.ndarray:
+    """Ring code (bit k: neighbour k of ``_RING`` is skeleton) of each of the (n, 2) row, col
+    pixels ``pix`` of a skeleton padded by one pixel (``pad``, indices of the unpadded one)."""
+    code = np.zeros(len(pix), np.int64)
+    for k, (dr, dc) in enumerate(_RING):
+        code |= pad[pix[:, 0] + 1 + dr, pix[:, 1] + 1 + dc].astype(np.int64) << k
+    return code
+
+
+def skeleton_ends(skel: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the skeleton pixels that end it, those whose 8 neighbours hold at most one
+    run of skeleton (a tip, also where it ends in a small triangle or a 2 × 2 block)."""
+    pad = np.pad(np.asarray(skel, bool), 1)
+    pix = np.argwhere(pad[1:-1, 1:-1])
+    out = np.zeros(pad[1:-1, 1:-1].shape, bool)
+    end = _BRANCHES[_ring_codes(pad, pix)] <= 1
+    out[pix[end, 0], pix[end, 1]] = True
+    return out
+
+
+def prune_free_ends(skel: np.ndarray, passes: int) -> np.ndarray | None:
+    """The skeleton left when its free ends (:func:`skeleton_ends`) are pruned one pixel per
+    pass until none is left: its loops (empty for a tree). None when ends are still left
+    after ``passes`` passes (a branch longer than that many px)."""
+    pad = np.pad(np.asarray(skel, bool), 1)
+    pix = np.argwhere(pad[1:-1, 1:-1])
+    for _ in range(passes + 1):
+        end = _BRANCHES[_ring_codes(pad, pix)] <= 1
+        if not end.any():
+            return pad[1:-1, 1:-1]
+        pad[pix[end, 0] + 1, pix[end, 1] + 1] = False
+        pix = pix[~end]
+    return None
+
+
 def skeleton_junctions(skel: np.ndarray, radius: float) -> np.ndarray:
     """Branch points of a skeleton with at least three arms reaching ``radius``.
 
@@ -203,10 +240,7 @@ def skeleton_junctions(skel: np.ndarray, radius: float) -> np.ndarray:
     pix = np.argwhere(skel)
     if len(pix) < 4:
         return np.zeros((0, 2))
-    pad = np.pad(np.asarray(skel, bool), 1)
-    code = np.zeros(len(pix), np.int64)
-    for k, (dr, dc) in enumerate(_RING):
-        code |= pad[pix[:, 0] + 1 + dr, pix[:, 1] + 1 + dc].astype(np.int64) << k
+    code = _ring_codes(np.pad(np.asarray(skel, bool), 1), pix)
     left = pix[(_BRANCHES[code] >= 3) | (_DEGREE[code] >= 4)].astype(float)
     out = []
     while len(left):

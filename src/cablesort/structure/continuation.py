@@ -51,6 +51,9 @@ class ContinuationCfg:
         min_length_widths: Last, an instance less than this many of its widths long
             (:func:`cablesort.structure.centerline.length_in_widths`) is not a cable and is
             dropped: a box, a blob of paint, a printed glyph. 0 keeps every instance.
+        ring_tail_widths: And an instance that is a closed thin ring, with no free end longer
+            than this many widths (:func:`cablesort.structure.ring.closed_ring`), is not a
+            cable either: the rim of a box or a can. 0 keeps rings.
     """
 
     max_colour_dist: float = 30.0
@@ -63,6 +66,7 @@ class ContinuationCfg:
     colour_split: bool = True
     colour_split_thin: float = 0.5
     min_length_widths: float = 10.0
+    ring_tail_widths: float = 2.0
 
 
 def geometric_chains(
