@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from cablesort.perception.instance import Instance
 from cablesort.perception.segmenter import merge_fragments
 from cablesort.structure.centerline import skeleton_ends
 from cablesort.structure.continuation import ContinuationCfg
-from cablesort.structure.ring import closed_ring
+from cablesort.structure.ring import closed_ring, ring_hosts
 
 W = 8  # cable width, px
 
@@ -79,3 +80,40 @@ def test_merge_fragments_drops_rings_only_when_asked():
     rgb2[cable] = (30, 90, 200)
     kept = merge_fragments(rgb2, [Instance(cable, 0.9)], ContinuationCfg(ring_tail_widths=2.0))
     assert len(kept) == 1 and (kept[0].mask == cable).all()
+
+
+def test_slits_along_a_highlight_do_not_close_an_arc():
+    """An arc of cable whose mask has a thin slit near each end (a missed highlight) has holes,
+    but no hole as wide as the cable: not a ring. A rim with such a slit still is one."""
+    m = _canvas()
+    cv2.ellipse(m, (160, 120), (70, 70), 0, 90, 270, 1, 2 * W)
+    slits = np.zeros_like(m)
+    for a0 in (110, 230):  # a 3 px slit, 30 px long, along the arc near each end
+        cv2.ellipse(slits, (160, 120), (70, 70), 0, a0, a0 + 25, 1, 3)
+    arc = (m > 0) & (slits == 0)
+    assert ndimage_holes(arc) == 2
+    assert ndimage.sum_labels(~arc, ndimage.label(~arc)[0], [1, 2, 3]).min() >= 64
+    assert not closed_ring(arc, max_tail_widths=2.0)
+    rim = _can_rim()
+    rim[118:124, 89:91] = False  # a slit across the rim's left side
+    assert closed_ring(rim, max_tail_widths=2.0)
+
+
+def ndimage_holes(mask: np.ndarray) -> int:
+    return ndimage.label(~np.pad(mask, 1))[1] - 1
+
+
+def test_a_loop_cut_off_at_its_crossing_joins_its_cable_of_the_same_colour():
+    loop = _canvas()
+    cv2.circle(loop, (160, 100), 50, 1, W)
+    tails = _cable_looping_over_itself() & (loop == 0)  # the rest of the cable, touching it
+    far = np.zeros_like(tails)
+    far[200:208, 20:300] = True  # a cable that does not touch the loop
+    masks = [loop > 0, tails, far]
+    rgb = np.full((240, 320, 3), 40, np.uint8)
+    rgb[masks[0]] = rgb[masks[1]] = (200, 60, 60)
+    rgb[far] = (200, 60, 60)
+    kw = {"reach": 3.0, "max_colour_dist": 30.0, "lightness_weight": 2.0}
+    assert ring_hosts(rgb, masks, [True, False, False], **kw) == [1, 1, 2]
+    rgb[masks[1]] = (60, 60, 200)  # the touching cable is blue: the red ring is not its loop
+    assert ring_hosts(rgb, masks, [True, False, False], **kw) == [-1, 1, 2]

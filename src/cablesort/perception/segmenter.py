@@ -158,7 +158,7 @@ def merge_fragments(
     from cablesort.structure.centerline import long_enough
     from cablesort.structure.colour_split import split_by_colour
     from cablesort.structure.continuation import ContinuationCfg, merge_along_chains
-    from cablesort.structure.ring import closed_ring
+    from cablesort.structure.ring import closed_ring, ring_hosts
 
     cfg = cfg or ContinuationCfg()
     groups = merge_along_chains(rgb, [i.mask for i in inst], cfg)
@@ -177,8 +177,24 @@ def merge_fragments(
         ]
     if cfg.min_length_widths > 0:
         merged = [i for i in merged if long_enough(i.mask, cfg.min_length_widths)]
-    if cfg.ring_tail_widths > 0:
-        merged = [i for i in merged if not closed_ring(i.mask, cfg.ring_tail_widths)]
+    if cfg.ring_tail_widths > 0 and merged:
+        ring = [closed_ring(i.mask, cfg.ring_tail_widths) for i in merged]
+        if cfg.ring_join and any(ring):
+            reach = cfg.sliver_reach * max(rgb.shape[1] / 640.0, 1.0)
+            host = ring_hosts(
+                rgb,
+                [i.mask for i in merged],
+                ring,
+                reach,
+                cfg.max_colour_dist,
+                cfg.lightness_weight,
+            )
+            for k, j in enumerate(host):
+                if ring[k] and j >= 0:
+                    merged[j] = Instance(
+                        merged[j].mask | merged[k].mask, merged[j].score, merged[j].label
+                    )
+        merged = [i for i, r in zip(merged, ring, strict=True) if not r]
     return merged
 
 

@@ -54,6 +54,10 @@ class ContinuationCfg:
         ring_tail_widths: And an instance that is a closed thin ring, with no free end longer
             than this many widths (:func:`cablesort.structure.ring.closed_ring`), is not a
             cable either: the rim of a box or a can. 0 keeps rings.
+        ring_join: A ring that touches an instance of its colour is instead the loop of
+            that cable, cut off at its own crossing, and joins it
+            (:func:`cablesort.structure.ring.ring_hosts`; contact within ``sliver_reach``,
+            colour as the chain merge).
     """
 
     max_colour_dist: float = 30.0
@@ -67,6 +71,7 @@ class ContinuationCfg:
     colour_split_thin: float = 0.5
     min_length_widths: float = 10.0
     ring_tail_widths: float = 2.0
+    ring_join: bool = True
 
 
 def geometric_chains(

@@ -9,6 +9,10 @@ test of :func:`cablesort.structure.centerline.long_enough` keeps them).
 
 :func:`closed_ring` prunes the skeleton's free ends, one pixel each pass, for as many passes as
 a short spur can be long: if nothing is left to prune and a loop remains, the mask is a ring.
+Only a hole at least as wide as the cable counts as the inside of a loop: a segmenter often
+leaves a slit along a cable's highlight (a hole a few pixels across and many long), and the
+skeleton runs round it in a small loop; such slits are filled before the test, or an arc of
+cable with a slit near each end would look closed.
 """
 
 from __future__ import annotations
@@ -16,13 +20,15 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from cablesort.structure.centerline import _bbox_crop, prune_free_ends, skeleton_width
+from cablesort.structure.centerline import (
+    MIN_HOLE_PX,
+    _bbox_crop,
+    fill_thin_holes,
+    prune_free_ends,
+    skeleton_width,
+)
 
-__all__ = ["closed_ring"]
-
-# a hole smaller than this (px) is a pinhole in the mask, not the inside of a loop (the
-# junction split fills holes up to the same area before it skeletonises)
-_MIN_HOLE_PX = 64
+__all__ = ["closed_ring", "ring_hosts"]
 
 
 def _has_hole(crop: np.ndarray, min_area: float) -> bool:
@@ -48,13 +54,78 @@ def closed_ring(mask: np.ndarray, max_tail_widths: float, min_loop_widths: float
             pixels, in widths).
 
     Returns:
-        True for a ring; False for an empty mask, one without a hole, or one with a long tail.
+        True for a ring; False for an empty mask, one without a hole as wide as the cable, or
+        one with a long tail.
     """
     crop = _bbox_crop(mask)
-    if crop is None or not _has_hole(crop, _MIN_HOLE_PX):
+    if crop is None or not _has_hole(crop, MIN_HOLE_PX):
         return False
     skel, width = skeleton_width(crop)
     width = max(width, 2.0)
+    filled, has_loop = fill_thin_holes(crop, width)
+    if not has_loop:
+        return False
+    if filled.sum() > crop.sum():  # slits filled: the skeleton no longer runs round them
+        skel, width = skeleton_width(filled)
+        width = max(width, 2.0)
     loops = prune_free_ends(skel, int(np.ceil(max_tail_widths * width)))
     # None: still pruning after a spur's length, so a tail longer than a spur
     return loops is not None and int(loops.sum()) >= min_loop_widths * width
+
+
+def ring_hosts(
+    rgb: np.ndarray,
+    masks: list[np.ndarray],
+    is_ring: list[bool],
+    reach: float,
+    max_colour_dist: float,
+    lightness_weight: float,
+) -> list[int]:
+    """Where each ring goes: the instance it is the loop of, or -1 (not a cable: dropped).
+
+    A segmenter that cuts a cable at its own crossing can leave the loop an instance of its
+    own, a closed ring that touches the rest of its cable at the crossing and has its colour.
+    A ring joins the non-ring instance with the most pixels within ``reach`` of it whose mean
+    colour is closer than ``max_colour_dist`` (the chain merge's CIELAB distance, lightness
+    divided by ``lightness_weight``); a ring with no such neighbour is a rim.
+
+    Args:
+        rgb: (H, W, 3) uint8 image.
+        masks: (H, W) bool instance masks.
+        is_ring: Per mask, whether it is a closed ring (:func:`closed_ring`).
+        reach: Contact distance, px.
+        max_colour_dist: Colour bar (OpenCV 8-bit Lab units).
+        lightness_weight: Lightness difference divided by this.
+
+    Returns:
+        Per mask: its own index for a non-ring, a host index or -1 for a ring.
+    """
+    host = [-1 if r else i for i, r in enumerate(is_ring)]
+    if not any(is_ring) or all(is_ring):
+        return host
+    lab = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2LAB).astype(float)
+    weight = np.array([lightness_weight, 1.0, 1.0])
+
+    def colour(m: np.ndarray) -> np.ndarray:
+        return lab[m].mean(axis=0) / weight
+
+    pad = int(np.ceil(reach)) + 1
+    k = 2 * int(np.ceil(reach)) + 1
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    h, w = masks[0].shape
+    for i, m in enumerate(masks):
+        if not is_ring[i] or not m.any():
+            continue
+        rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+        r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + 1 + pad, h)
+        c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + 1 + pad, w)
+        near = cv2.dilate(m[r0:r1, c0:c1].astype(np.uint8), disc) > 0
+        ci, best, best_contact = colour(m), -1, 0
+        for j, o in enumerate(masks):
+            if is_ring[j]:
+                continue
+            contact = int((near & o[r0:r1, c0:c1]).sum())
+            if contact > best_contact and np.linalg.norm(colour(o) - ci) < max_colour_dist:
+                best, best_contact = j, contact
+        host[i] = best
+    return host
