@@ -120,3 +120,27 @@ def test_long_enough_agrees_with_the_skeleton_measure():
     for m in shapes:
         for n in (1, 5, 10, 30):
             assert long_enough(m, n) == (length_in_widths(m) >= n)
+
+
+def _speckled_box() -> np.ndarray:
+    """A page 120 px square whose mask has a speck missing every 15 px (printed text) and a
+    3 px slit (a fold): holes narrower than anything the page is wide."""
+    box = np.zeros((H, W), bool)
+    box[40:160, 200:320] = True
+    for r in range(48, 160, 15):
+        for c in range(208, 320, 15):
+            box[r : r + 3, c : c + 3] = False
+    box[60:140, 250:253] = False
+    return box
+
+
+def test_specks_and_slits_do_not_make_a_page_look_like_a_cable():
+    from cablesort.structure.centerline import length_in_widths, long_enough
+
+    box = _speckled_box()
+    assert length_in_widths(box) < 5 and not long_enough(box, 10)
+    cable = _thick([[40, 300], [440, 300]])
+    cable[298:301, 100:200] = False  # a slit along its highlight: still a cable, as long
+    assert length_in_widths(cable) > 25 and long_enough(cable, 10)
+    for n in (1, 5, 10, 30):
+        assert long_enough(box, n) == (length_in_widths(box) >= n)
