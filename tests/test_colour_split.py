@@ -96,7 +96,7 @@ def test_a_small_instance_is_never_cut():
 def test_geo_drops_what_is_too_short_for_a_cable():
     """A box 60 px square (one width long) is not a cable; a cable 400 px long and 11 wide
     (about 36 widths) is; ``min_length_widths=0`` keeps both."""
-    from cablesort.structure.centerline import length_in_widths
+    from cablesort.structure.shape import length_in_widths
 
     cable = _thick([[40, 300], [440, 300]])
     box = np.zeros((H, W), bool)
@@ -111,7 +111,7 @@ def test_geo_drops_what_is_too_short_for_a_cable():
 
 
 def test_long_enough_agrees_with_the_skeleton_measure():
-    from cablesort.structure.centerline import length_in_widths, long_enough
+    from cablesort.structure.shape import length_in_widths, long_enough
 
     box = np.zeros((H, W), bool)
     box[40:100, 200:260] = True
@@ -135,7 +135,7 @@ def _speckled_box() -> np.ndarray:
 
 
 def test_specks_and_slits_do_not_make_a_page_look_like_a_cable():
-    from cablesort.structure.centerline import length_in_widths, long_enough
+    from cablesort.structure.shape import length_in_widths, long_enough
 
     box = _speckled_box()
     assert length_in_widths(box) < 5 and not long_enough(box, 10)

@@ -155,10 +155,10 @@ def merge_fragments(
         inst: Instances.
         cfg: A :class:`cablesort.structure.continuation.ContinuationCfg` (default settings).
     """
-    from cablesort.structure.centerline import long_enough
     from cablesort.structure.colour_split import split_by_colour
     from cablesort.structure.continuation import ContinuationCfg, merge_along_chains
     from cablesort.structure.ring import closed_ring, ring_hosts
+    from cablesort.structure.shape import mask_shape
 
     cfg = cfg or ContinuationCfg()
     groups = merge_along_chains(rgb, [i.mask for i in inst], cfg)
@@ -175,10 +175,13 @@ def merge_fragments(
         merged = [
             Instance(p, i.score, i.label) for i, ps in zip(merged, parts, strict=True) for p in ps
         ]
+    shapes = [mask_shape(i.mask) for i in merged]  # measured once for both filters
     if cfg.min_length_widths > 0:
-        merged = [i for i in merged if long_enough(i.mask, cfg.min_length_widths)]
+        keep = [s is not None and s.long_enough(cfg.min_length_widths) for s in shapes]
+        merged = [i for i, k in zip(merged, keep, strict=True) if k]
+        shapes = [s for s, k in zip(shapes, keep, strict=True) if k]
     if cfg.ring_tail_widths > 0 and merged:
-        ring = [closed_ring(i.mask, cfg.ring_tail_widths) for i in merged]
+        ring = [closed_ring(s, cfg.ring_tail_widths) for s in shapes]
         if cfg.ring_join and any(ring):
             reach = cfg.sliver_reach * max(rgb.shape[1] / 640.0, 1.0)
             host = ring_hosts(

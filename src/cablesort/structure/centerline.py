@@ -27,20 +27,12 @@ __all__ = [
     "skeleton_junctions",
     "skeleton_width",
     "half_thickness",
-    "fill_thin_holes",
-    "length_in_widths",
-    "long_enough",
     "skeleton_ends",
     "prune_free_ends",
     "junction_radius",
 ]
 
 _NEIGH = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
-
-
-# a hole smaller than this (px) is a pinhole in the mask, not the inside of a loop (the
-# junction split fills holes up to the same area before it skeletonises)
-MIN_HOLE_PX = 64
 
 
 @dataclass(frozen=True)
@@ -295,69 +287,6 @@ def half_thickness(mask: np.ndarray) -> float:
     padded = np.pad(crop, 1).astype(np.uint8)
     dt = cv2.distanceTransform(padded, cv2.DIST_L2, 3)
     return float(np.percentile(dt[padded > 0], 90))
-
-
-def fill_thin_holes(crop: np.ndarray, width: float) -> tuple[np.ndarray, bool]:
-    """``crop`` with its holes narrower than ``width`` filled, and whether a hole remains.
-
-    A hole's width is the diameter of the largest disc inside it (twice its deepest distance
-    to the mask, less one pixel); a slit along a highlight is 1-3 px across, the inside of a
-    loop of cable at least a cable's width.
-
-    Args:
-        crop: (h, w) bool mask.
-        width: Cable width, px.
-
-    Returns:
-        The (h, w) bool mask with thin holes filled; True when a hole at least ``width`` across
-        and at least the pinhole area is left.
-    """
-    pad = np.pad(crop, 1)
-    holes, n = ndimage.label(~pad)  # 4-connected background: holes of an 8-connected mask
-    if n <= 1:
-        return crop, False
-    outside = holes[0, 0]
-    ids = np.arange(1, n + 1)
-    depth = ndimage.maximum(ndimage.distance_transform_edt(~pad), holes, ids)
-    area = ndimage.sum_labels(np.ones_like(holes), holes, ids)
-    wide = (2 * np.asarray(depth) - 1 >= width) & (np.asarray(area) >= MIN_HOLE_PX)
-    wide[outside - 1] = False
-    thin = ~wide
-    thin[outside - 1] = False
-    filled = pad | np.isin(holes, ids[thin])
-    return filled[1:-1, 1:-1], bool(wide.any())
-
-
-def length_in_widths(mask: np.ndarray) -> float:
-    """How many of its own widths long a mask is: area / width² (width from
-    :func:`skeleton_width`, at least 2 px), measured with the holes narrower than that width
-    filled (:func:`fill_thin_holes`: specks and slits in a box's or a page's mask would
-    otherwise thread the skeleton through the blob and make it look thin). A cable is tens
-    of widths long; a box, a blob of paint or a printed glyph a few. 0 for an empty mask."""
-    crop = _bbox_crop(mask)
-    if crop is None:
-        return 0.0
-    width = max(skeleton_width(crop)[1], 2.0)
-    filled, _ = fill_thin_holes(crop, width)
-    area = int(filled.sum())
-    if area > crop.sum():
-        width = max(skeleton_width(filled)[1], 2.0)
-    return float(area / width**2)
-
-
-def long_enough(mask: np.ndarray, widths: float) -> bool:
-    """``length_in_widths(mask) >= widths``, skipping the skeleton where the largest distance
-    to the boundary of the mask with all its holes filled already bounds its width (the
-    skeleton's median distance is at most the largest, and filling holes only adds area):
-    most cables are decided by one distance transform."""
-    crop = _bbox_crop(mask)
-    if crop is None:
-        return widths <= 0
-    solid = ndimage.binary_fill_holes(np.pad(crop, 1)).astype(np.uint8)
-    dmax = float(cv2.distanceTransform(solid, cv2.DIST_L2, 5).max())
-    if crop.sum() / max(2 * dmax - 1, 2.0) ** 2 >= widths:
-        return True
-    return length_in_widths(crop) >= widths
 
 
 def junction_radius(width: float) -> float:

@@ -24,8 +24,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from cablesort.structure.centerline import half_thickness, length_in_widths
+from cablesort.structure.centerline import half_thickness
 from cablesort.structure.continuation import ContinuationCfg
+from cablesort.structure.shape import length_in_widths
 
 __all__ = ["split_by_colour", "colour_centres"]
 

@@ -49,8 +49,9 @@ class ContinuationCfg:
         colour_split_thin: Each colour group must be at least this fraction as thick as the
             whole instance (a highlight or shaded side along one cable is thinner).
         min_length_widths: Last, an instance less than this many of its widths long
-            (:func:`cablesort.structure.centerline.length_in_widths`) is not a cable and is
-            dropped: a box, a blob of paint, a printed glyph. 0 keeps every instance.
+            (:func:`cablesort.structure.shape.length_in_widths`, its gaps filled) is not a
+            cable and is dropped: a box, a blob of paint, a printed glyph. 0 keeps every
+            instance.
         ring_tail_widths: And an instance that is a closed thin ring, with no free end longer
             than this many widths (:func:`cablesort.structure.ring.closed_ring`), is not a
             cable either: the rim of a box or a can. 0 keeps rings.

@@ -5,14 +5,14 @@ leaves the image or an end hides under another cable, and then the mask ends the
 skeleton with it. Even a cable that loops over itself keeps its two tails past the crossing.
 What a segmenter sees as a closed thin ring is something else: the outline of a box, a can or
 a roll of tape (fastseg's masks of such objects are their rims, long in widths, so the length
-test of :func:`cablesort.structure.centerline.long_enough` keeps them).
+test of :func:`cablesort.structure.shape.long_enough` keeps them).
 
 :func:`closed_ring` prunes the skeleton's free ends, one pixel each pass, for as many passes as
 a short spur can be long: if nothing is left to prune and a loop remains, the mask is a ring.
-Only a hole at least as wide as the cable counts as the inside of a loop: a segmenter often
-leaves a slit along a cable's highlight (a hole a few pixels across and many long), and the
-skeleton runs round it in a small loop; such slits are filled before the test, or an arc of
-cable with a slit near each end would look closed.
+Only a hole wider than the cable counts as the inside of a loop: a segmenter often leaves a
+slit along a cable's highlight (a hole a few pixels across and many long), and the skeleton
+runs round it in a small loop; such gaps are filled first (:mod:`cablesort.structure.shape`),
+or an arc of cable with a slit near each end would look closed.
 """
 
 from __future__ import annotations
@@ -20,33 +20,20 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from cablesort.structure.centerline import (
-    MIN_HOLE_PX,
-    _bbox_crop,
-    fill_thin_holes,
-    prune_free_ends,
-    skeleton_width,
-)
+from cablesort.structure.centerline import prune_free_ends
+from cablesort.structure.shape import MaskShape, mask_shape
 
 __all__ = ["closed_ring", "ring_hosts"]
 
 
-def _has_hole(crop: np.ndarray, min_area: float) -> bool:
-    """Whether the (h, w) bool mask encloses a hole of at least ``min_area`` px."""
-    u8 = np.ascontiguousarray(np.pad(crop, 1), dtype=np.uint8)
-    contours, hier = cv2.findContours(u8, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
-    if hier is None:
-        return False
-    return any(
-        h[3] >= 0 and cv2.contourArea(c) >= min_area for c, h in zip(contours, hier[0], strict=True)
-    )
-
-
-def closed_ring(mask: np.ndarray, max_tail_widths: float, min_loop_widths: float = 6.0) -> bool:
+def closed_ring(
+    mask: np.ndarray | MaskShape | None, max_tail_widths: float, min_loop_widths: float = 6.0
+) -> bool:
     """Whether ``mask`` is a closed thin ring: a loop with no tail longer than a spur.
 
     Args:
-        mask: (H, W) bool instance mask.
+        mask: (H, W) bool instance mask, or its :class:`cablesort.structure.shape.MaskShape`
+            (gaps filled; its skeleton is reused).
         max_tail_widths: Longest free end a ring may carry, in mask widths (the skeleton's
             width, at least 2 px): spurs where an outline bulges. A longer one is a cable's
             tail.
@@ -54,20 +41,13 @@ def closed_ring(mask: np.ndarray, max_tail_widths: float, min_loop_widths: float
             pixels, in widths).
 
     Returns:
-        True for a ring; False for an empty mask, one without a hole as wide as the cable, or
-        one with a long tail.
+        True for a ring; False for an empty mask, one without a hole left once its gaps are
+        filled, or one with a long tail.
     """
-    crop = _bbox_crop(mask)
-    if crop is None or not _has_hole(crop, MIN_HOLE_PX):
+    shape = mask if isinstance(mask, MaskShape) or mask is None else mask_shape(mask)
+    if shape is None or not shape.loop_hole:
         return False
-    skel, width = skeleton_width(crop)
-    width = max(width, 2.0)
-    filled, has_loop = fill_thin_holes(crop, width)
-    if not has_loop:
-        return False
-    if filled.sum() > crop.sum():  # slits filled: the skeleton no longer runs round them
-        skel, width = skeleton_width(filled)
-        width = max(width, 2.0)
+    skel, width = shape.skeleton()
     loops = prune_free_ends(skel, int(np.ceil(max_tail_widths * width)))
     # None: still pruning after a spur's length, so a tail longer than a spur
     return loops is not None and int(loops.sum()) >= min_loop_widths * width
