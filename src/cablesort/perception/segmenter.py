@@ -147,8 +147,11 @@ def merge_fragments(
     whose colours agree: :func:`cablesort.structure.continuation.merge_along_chains`), then
     any instance whose pixels hold two cable colours cut in two
     (:func:`cablesort.structure.colour_split.split_by_colour`, unless ``cfg.colour_split`` is
-    off), and instances too short for a cable (``cfg.min_length_widths``) dropped; a merged
-    instance keeps the highest score of its parts, a cut one its score.
+    off), instances too short for a cable (``cfg.min_length_widths``, measured with the mask's
+    gaps filled: :mod:`cablesort.structure.shape`) dropped, and closed rings
+    (``cfg.ring_tail_widths``: :func:`cablesort.structure.ring.closed_ring`) dropped, or
+    joined to the touching cable of their colour whose loop they are (``cfg.ring_join``); a
+    merged instance keeps the highest score of its parts, a cut one its score.
 
     Args:
         rgb: (H, W, 3) uint8 image the instances are of.
@@ -175,6 +178,8 @@ def merge_fragments(
         merged = [
             Instance(p, i.score, i.label) for i, ps in zip(merged, parts, strict=True) for p in ps
         ]
+    if cfg.min_length_widths <= 0 and cfg.ring_tail_widths <= 0:
+        return merged
     shapes = [mask_shape(i.mask) for i in merged]  # measured once for both filters
     if cfg.min_length_widths > 0:
         keep = [s is not None and s.long_enough(cfg.min_length_widths) for s in shapes]
