@@ -84,3 +84,29 @@ def test_a_thin_rim_along_a_cable_joins_it_and_a_crossing_cable_does_not():
     # a thin cable lying alongside a thick one, but along less than half of itself, stays
     thin = _thick(np.array([[200, 192], [440, 300]], float), 5) & ~body
     assert absorb_slivers([core | rim, thin]) == [0, 1]
+
+
+def test_chains_split_two_same_coloured_cables_given_one_group_and_keep_a_figure_eight():
+    """An embedding that leans on colour gives two crossing black cables one instance: four
+    free ends, so ``+chains`` splits it at the junction into the two cables. A figure-eight,
+    one cable with two ends, stays whole; ``+geo`` alone leaves the pair as one."""
+    from cablesort.perception.instance import Instance
+    from cablesort.perception.segmenter import merge_fragments, split_many_ended
+    from cablesort.structure.shape import mask_shape
+
+    a = _thick(np.array([[60, 60], [420, 300]], float))
+    b = _thick(np.array([[60, 300], [420, 60]], float))
+    rgb = np.full((H, W, 3), 200, np.uint8)
+    rgb[a | b] = (30, 30, 30)
+    assert mask_shape(a | b).free_ends(2.0) == 4
+    assert len(merge_fragments(rgb, [Instance(a | b, 0.9)])) == 1
+    out = split_many_ended(rgb, merge_fragments(rgb, [Instance(a | b, 0.9)]))
+    assert len(out) == 2
+    for m in (a, b):
+        assert max((o.mask & m).sum() / (o.mask | m).sum() for o in out) > 0.8
+    eight = _thick(_figure_eight())
+    rgb8 = np.full((H, W, 3), 200, np.uint8)
+    rgb8[eight] = (30, 30, 30)
+    assert mask_shape(eight).free_ends(2.0) == 2
+    kept = split_many_ended(rgb8, [Instance(eight, 0.9)])
+    assert len(kept) == 1 and (kept[0].mask == eight).all()

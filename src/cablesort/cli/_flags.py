@@ -15,7 +15,7 @@ def add_model(
         default=default,
         nargs="+" if many else None,
         help="segmenter: fastseg, mask2former, yolov8-seg, classical, with post-steps "
-        f"+split / +geo / +edge, chained (e.g. fastseg+geo+edge){what} "
+        f"+split / +geo / +chains / +edge, chained (e.g. fastseg+geo+edge){what} "
         f"(default: {default or 'all'})",
     )
     p.add_argument("--checkpoint", default=None, help="its checkpoint (default: the shipped one)")

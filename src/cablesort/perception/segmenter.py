@@ -20,7 +20,9 @@ __all__ = [
     "split_instances",
     "JunctionSplit",
     "GeometricMerge",
+    "ChainSplit",
     "EdgeSnap",
+    "split_many_ended",
     "register",
     "get_segmenter",
     "registered",
@@ -178,9 +180,9 @@ def merge_fragments(
         merged = [
             Instance(p, i.score, i.label) for i, ps in zip(merged, parts, strict=True) for p in ps
         ]
-    if cfg.min_length_widths <= 0 and cfg.ring_tail_widths <= 0:
+    if cfg.min_length_widths <= 0 and cfg.ring_tail_widths <= 0 and not cfg.chain_split:
         return merged
-    shapes = [mask_shape(i.mask) for i in merged]  # measured once for both filters
+    shapes = [mask_shape(i.mask) for i in merged]  # measured once for the last steps
     if cfg.min_length_widths > 0:
         keep = [s is not None and s.long_enough(cfg.min_length_widths) for s in shapes]
         merged = [i for i, k in zip(merged, keep, strict=True) if k]
@@ -202,8 +204,67 @@ def merge_fragments(
                     merged[j] = Instance(
                         merged[j].mask | merged[k].mask, merged[j].score, merged[j].label
                     )
+                    shapes[j] = mask_shape(merged[j].mask)
         merged = [i for i, r in zip(merged, ring, strict=True) if not r]
+        shapes = [s for s, r in zip(shapes, ring, strict=True) if not r]
+    if cfg.chain_split:
+        merged = split_many_ended(rgb, merged, cfg, shapes)
     return merged
+
+
+def split_many_ended(
+    rgb: np.ndarray, inst: list[Instance], cfg: object | None = None, shapes: list | None = None
+) -> list[Instance]:
+    """``inst`` with each instance whose skeleton has more free ends than a cable (three or
+    more, spurs of up to ``cfg.ring_tail_widths`` widths not counted; at least 2 widths) split
+    into its chains through the skeleton's junctions
+    (:func:`cablesort.structure.split.split_at_junctions`: minimal bending), the result merged
+    once more by :func:`merge_fragments` (without this step), so that a chain cut in the wrong
+    place rejoins its continuation of the same colour.
+
+    Args:
+        rgb: (H, W, 3) uint8 image.
+        inst: Instances (after :func:`merge_fragments`).
+        cfg: A :class:`cablesort.structure.continuation.ContinuationCfg` (default settings).
+        shapes: Their :class:`cablesort.structure.shape.MaskShape` if already measured.
+    """
+    from dataclasses import replace
+
+    from cablesort.structure.continuation import ContinuationCfg
+    from cablesort.structure.shape import mask_shape
+    from cablesort.structure.split import split_at_junctions
+
+    cfg = cfg or ContinuationCfg()
+    if shapes is None:
+        shapes = [mask_shape(i.mask) for i in inst]
+    spur = max(cfg.ring_tail_widths, 2.0)
+    out: list[Instance] = []
+    cut = False
+    for i, s in zip(inst, shapes, strict=True):
+        parts = [i.mask]
+        if s is not None and s.free_ends(spur) >= 3:
+            parts = split_at_junctions(i.mask, cfg.split)
+        cut |= len(parts) > 1
+        out += [Instance(p, i.score, i.label) for p in parts]
+    return merge_fragments(rgb, out, replace(cfg, chain_split=False)) if cut else inst
+
+
+class ChainSplit:
+    """Any :class:`Segmenter` whose instances with more free ends than a cable are split into
+    their chains through the junctions and merged once more (:func:`split_many_ended`; named
+    ``<name>+chains``, meant after ``+geo``): for piles of same-coloured cables, which an
+    embedding that leans on colour gives one group."""
+
+    def __init__(self, inner: Segmenter, cfg: object | None = None) -> None:
+        from cablesort.structure.continuation import ContinuationCfg
+
+        self.inner = inner
+        self.cfg = cfg or ContinuationCfg()
+        self.name = f"{inner.name}+chains"
+
+    def predict(self, rgb: np.ndarray) -> list[Instance]:
+        """Instances of an (H, W, 3) uint8 RGB image, many-ended ones split into cables."""
+        return split_many_ended(rgb, self.inner.predict(rgb), self.cfg)
 
 
 class EdgeSnap:
@@ -230,7 +291,7 @@ class EdgeSnap:
         ]
 
 
-WRAPPERS = {"split": JunctionSplit, "geo": GeometricMerge, "edge": EdgeSnap}
+WRAPPERS = {"split": JunctionSplit, "geo": GeometricMerge, "chains": ChainSplit, "edge": EdgeSnap}
 """Post-steps any registered segmenter can take, as ``<name>+<suffix>``; several chain left to
 right (``fastseg+geo+edge``)."""
 
@@ -288,7 +349,8 @@ def _load_builtin() -> None:
 
 def get_segmenter(name: str, checkpoint: str | Path | None = None) -> Segmenter:
     """Build a registered segmenter; ``<name>+split`` wraps it in :class:`JunctionSplit`,
-    ``<name>+geo`` in :class:`GeometricMerge`, ``<name>+edge`` in :class:`EdgeSnap` (see
+    ``<name>+geo`` in :class:`GeometricMerge`, ``<name>+chains`` in :class:`ChainSplit`,
+    ``<name>+edge`` in :class:`EdgeSnap` (see
     :data:`WRAPPERS`); several suffixes apply left to right.
 
     Raises:
@@ -307,7 +369,7 @@ def get_segmenter(name: str, checkpoint: str | Path | None = None) -> Segmenter:
         raise SpecError(
             "--model",
             f"unknown model {base!r}; registered: {sorted(_REGISTRY)} (each also as <name>+split, "
-            "<name>+geo, <name>+edge, chained left to right)",
+            "<name>+geo, <name>+chains, <name>+edge, chained left to right)",
         )
     if checkpoint is not None and not Path(checkpoint).is_file():
         raise SpecError("--checkpoint", f"no such file: {checkpoint}")

@@ -29,6 +29,7 @@ __all__ = [
     "half_thickness",
     "skeleton_ends",
     "prune_free_ends",
+    "count_free_ends",
     "junction_radius",
 ]
 
@@ -216,6 +217,22 @@ def prune_free_ends(skel: np.ndarray, passes: int) -> np.ndarray | None:
         pad[pix[end, 0] + 1, pix[end, 1] + 1] = False
         pix = pix[~end]
     return None
+
+
+def count_free_ends(skel: np.ndarray, spur_px: int) -> int:
+    """Free ends of a skeleton once ``spur_px`` pixels are pruned from every free end (short
+    spurs vanish, long branches keep their tips); an end drawn as a small cluster of end
+    pixels counts once."""
+    pad = np.pad(np.asarray(skel, bool), 1)
+    pix = np.argwhere(pad[1:-1, 1:-1])
+    for _ in range(spur_px):
+        end = _BRANCHES[_ring_codes(pad, pix)] <= 1
+        if not end.any():
+            break
+        pad[pix[end, 0] + 1, pix[end, 1] + 1] = False
+        pix = pix[~end]
+    ends = skeleton_ends(pad[1:-1, 1:-1]).astype(np.uint8)
+    return int(cv2.connectedComponents(ends, connectivity=8)[0] - 1)
 
 
 def skeleton_junctions(skel: np.ndarray, radius: float) -> np.ndarray:

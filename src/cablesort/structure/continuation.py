@@ -59,6 +59,12 @@ class ContinuationCfg:
             that cable, cut off at its own crossing, and joins it
             (:func:`cablesort.structure.ring.ring_hosts`; contact within ``sliver_reach``,
             colour as the chain merge).
+        chain_split: Last, an instance whose skeleton has three or more free ends (spurs
+            of up to ``ring_tail_widths`` widths, at least 2, not counted) holds more than
+            one cable and is split into its chains through the junctions (minimal bending),
+            and the result merged once more: same-coloured cables that the embedding gave
+            one group. Off in ``+geo``; the ``+chains`` suffix
+            (:class:`cablesort.perception.segmenter.ChainSplit`) runs it.
     """
 
     max_colour_dist: float = 30.0
@@ -73,6 +79,7 @@ class ContinuationCfg:
     min_length_widths: float = 10.0
     ring_tail_widths: float = 2.0
     ring_join: bool = True
+    chain_split: bool = False
 
 
 def geometric_chains(

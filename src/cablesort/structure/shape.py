@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from cablesort.structure.centerline import _bbox_crop, skeleton_width
+from cablesort.structure.centerline import _bbox_crop, count_free_ends, skeleton_width
 
 __all__ = [
     "MIN_HOLE_PX",
@@ -101,6 +101,13 @@ class MaskShape:
             skel, width = skeleton_width(self.crop)
             self._skel = (skel, max(width, 2.0))
         return self._skel
+
+    def free_ends(self, spur_widths: float) -> int:
+        """Free ends of the skeleton once branches up to ``spur_widths`` widths long are
+        pruned (:func:`cablesort.structure.centerline.count_free_ends`): a cable has two, or
+        none where it is a ring; more mean more than one cable."""
+        skel, width = self.skeleton()
+        return count_free_ends(skel, int(np.ceil(spur_widths * width)))
 
     def length_in_widths(self) -> float:
         """Area / width²: how many of its own widths long the mask is."""
