@@ -152,3 +152,40 @@ def test_masks_in_fortran_order_with_small_holes_split_as_c_order_ones():
     parts_f = split_at_junctions(np.asfortranarray(x))
     assert len(parts_c) == len(parts_f) == 2
     assert all(np.array_equal(a, b) for a, b in zip(parts_c, parts_f, strict=True))
+
+
+def _alpha(size: float, cx: float = 110, cy: float = 120, tmax: float = 2.2) -> np.ndarray:
+    """(n, 2) col, row points of a cable with one loop (the nodal cubic): its two strands cross
+    at the loop's neck, the loop is about ``size`` px long and 0.4 ``size`` px wide."""
+    t = np.linspace(-tmax, tmax, 800)
+    return np.c_[cx + size * (t**2 - 1), cy + 0.5 * size * (t**3 - t)]
+
+
+@pytest.mark.parametrize("size", [20, 30, 40, 60])
+@pytest.mark.parametrize("width", [5, 9, 13])
+def test_a_tight_loop_stays_with_its_cable(size, width):
+    """A loop as small as two to six widths: filled in, its skeleton is a spur beside the neck
+    (two arms left: one cable bending); open, its two ends meet at the neck (a loop chain,
+    which has no free end, joins the cable going through)."""
+    cable = curve_mask(_alpha(size), width)
+    assert len(split_at_junctions(cable)) == 1
+
+
+@pytest.mark.parametrize(("size", "tmax", "col"), [(30, 1.9, 160), (60, 1.6, 180)])
+def test_a_looped_cable_and_a_crossing_one_are_two(size, tmax, col):
+    looped = curve_mask(_alpha(size, tmax=tmax), 7)
+    straight = line_mask((col, 10), (col, 230), 7)  # crosses both tails, away from the loop
+    parts = split_at_junctions(looped | straight)
+    assert len(parts) == 2
+    check_partition(parts, looped | straight)
+    ious = score_image(parts, [looped & ~straight, straight & ~looped]).matched_ious
+    assert min(ious) > 0.85
+
+
+def test_a_cable_crossing_the_loop_itself_leaves_the_loop_with_its_cable():
+    looped = curve_mask(_alpha(60), 7)  # the loop spans columns 50-110, rows 108-132
+    straight = line_mask((80, 10), (80, 230), 7)
+    parts = split_at_junctions(looped | straight)
+    assert len(parts) == 2
+    ious = score_image(parts, [looped & ~straight, straight & ~looped]).matched_ious
+    assert min(ious) > 0.85

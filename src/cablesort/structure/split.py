@@ -7,16 +7,30 @@ the arms leaving the cut disc are paired by straight continuation (a cable goes 
 crossing, bending little), and the branches joined through pairs form *chains*. One chain means
 one cable (a cable crossing itself joins up through its loop); several chains, each long enough
 to be a cable, split the mask: every pixel goes to the chain nearest to it in the image.
+
+Two rules keep a tight loop with its cable, where its crossing is too bent to pair straight: a
+loop small enough to be filled in leaves a short spur into a blob beside the neck, and a
+junction with two arms besides such spurs is one cable bending; an open loop whose chain has no
+free end and returns to the junction it left is joined to the chain going through there.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
-from cablesort.structure.centerline import junction_radius, skeleton_junctions, skeleton_width
+from cablesort.structure.centerline import (
+    junction_radius,
+    skeleton_ends,
+    skeleton_junctions,
+    skeleton_width,
+)
+
+if TYPE_CHECKING:
+    from scipy.cluster.hierarchy import DisjointSet
 
 __all__ = ["SplitCfg", "split_at_junctions"]
 
@@ -31,11 +45,20 @@ class SplitCfg:
         min_chain_widths: A chain shorter than this many mask widths (skeleton length) is a
             stub of the chain it touches, not a cable of its own.
         max_hole_area: Holes in the mask up to this area (px) are filled before skeletonising.
+        spur_widths: A branch that ends free within this many mask widths of a junction, in
+            a blob thicker than the cable, is the skeleton of a tight loop filled in: a
+            junction with two arms besides such spurs is one cable bending there, whatever
+            the angle.
+        join_loops: A chain without a free end whose two open ends meet at one junction is
+            a loop of the cable going through that junction (a cable has two ends; only its
+            own loop comes back to the crossing it left), and joins it.
     """
 
     max_bend_deg: float = 50.0
     min_chain_widths: float = 6.0
     max_hole_area: int = 64
+    spur_widths: float = 2.0
+    join_loops: bool = True
 
 
 def _label8(img: np.ndarray) -> tuple[np.ndarray, int]:
@@ -143,7 +166,10 @@ def split_at_junctions(
     branches, n = _label8(skel & ~inside)
     if n < 2:
         return [mask]
-    roots, bridges = _pair_arms(branches, inside, width, radius, cfg)
+    tips = np.bincount(branches[skeleton_ends(skel) & (branches > 0)], minlength=n + 1)
+    roots, bridges = _pair_arms(
+        branches, inside, width, radius, cfg, tips, _spurs(branches, crop, tips, width, cfg)
+    )
     parts, _ = _label8(crop)
     cables_in = _cables_per_part(branches, roots, parts, cfg.min_chain_widths * max(width, 2.0))
     cables = [c for cs in cables_in.values() if len(cs) >= 2 for c in cs]
@@ -166,9 +192,24 @@ def split_at_junctions(
 
 
 def _pair_arms(
-    branches: np.ndarray, inside: np.ndarray, width: float, radius: float, cfg: SplitCfg
+    branches: np.ndarray,
+    inside: np.ndarray,
+    width: float,
+    radius: float,
+    cfg: SplitCfg,
+    tips: np.ndarray | None = None,
+    spur: np.ndarray | None = None,
 ) -> tuple[np.ndarray, list[tuple[int, np.ndarray, np.ndarray]]]:
     """Join skeleton branches through each junction region where one cable goes on.
+
+    Args:
+        branches: (h, w) int branch labels 1..n (the skeleton minus the junction discs).
+        inside: (h, w) bool junction discs.
+        width: Mask width, px.
+        radius: Junction disc radius, px.
+        cfg: Settings (``spur_widths``, ``join_loops``).
+        tips: (n + 1,) free skeleton ends per branch label (None: loops are not joined).
+        spur: (n + 1,) bool, the branches that are spurs of a filled loop (:func:`_spurs`).
 
     Returns:
         roots: (n + 1,) chain id per branch label (index 0 unused).
@@ -180,9 +221,18 @@ def _pair_arms(
     chains = DisjointSet(range(n + 1))
     bridges: list[tuple[int, np.ndarray, np.ndarray]] = []
     cos_max = -np.cos(np.deg2rad(cfg.max_bend_deg))  # outward tangents nearly opposite
+    if spur is None:
+        spur = np.zeros(n + 1, bool)
     regions, n_regions = _label8(inside)
+    region_arms: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}
+    open_arms: list[tuple[int, tuple[int, np.ndarray, np.ndarray]]] = []  # (region, arm)
     for g in range(1, n_regions + 1):
         arms = _arms(branches, regions == g, max(6.0, 1.5 * width))
+        long_arms = [a for a in arms if not spur[a[0]]]
+        bend = len(long_arms) == 2 < len(arms)  # spurs aside, one cable bending here
+        if bend:
+            arms = long_arms
+        region_arms[g] = arms
         free = set(range(len(arms)))
         pairs = sorted(
             (float(arms[i][2] @ arms[j][2]), i, j)
@@ -190,19 +240,73 @@ def _pair_arms(
             for j in range(i + 1, len(arms))
         )
         for cosang, i, j in pairs:
-            if cosang > cos_max:
+            if cosang > cos_max and not bend:
                 break
             (bi, pa, ta), (bj, pb, tb) = arms[i], arms[j]
             # one cable goes through: the starts lie near one line along the arms' mean
             # direction (a bend keeps them on it; two side-by-side cables are off it)
             mean = ta - tb
-            if _offset(pa, mean / np.linalg.norm(mean), pb) > radius:
+            nm = float(np.linalg.norm(mean))
+            if not bend and (nm < 1e-9 or _offset(pa, mean / nm, pb) > radius):
                 continue
             if i in free and j in free:
                 free -= {i, j}
                 chains.merge(bi, bj)
                 bridges.append((bi, pa, pb))
+        open_arms += [(g, arms[i]) for i in sorted(free)]
+    if tips is not None and cfg.join_loops:
+        _join_loops(chains, bridges, region_arms, open_arms, tips, n)
     return np.array([chains[b] for b in range(n + 1)]), bridges
+
+
+def _spurs(
+    branches: np.ndarray, crop: np.ndarray, tips: np.ndarray, width: float, cfg: SplitCfg
+) -> np.ndarray:
+    """(n + 1,) bool per branch label: short branches (at most ``cfg.spur_widths`` widths)
+    ending free in a blob thicker than the cable (the mask reaches at least 0.75 widths from
+    its boundary there, a cable half a width): the skeleton of a tight loop filled in."""
+    from scipy import ndimage
+
+    n = len(tips) - 1
+    length = np.bincount(branches.ravel(), minlength=n + 1)
+    dist = cv2.distanceTransform(np.pad(crop.astype(np.uint8), 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    deep = np.zeros(n + 1)
+    deep[1:] = ndimage.maximum(dist, branches, np.arange(1, n + 1))
+    w = max(width, 2.0)
+    return (tips > 0) & (length <= cfg.spur_widths * w) & (deep >= 0.75 * w)
+
+
+def _join_loops(
+    chains: DisjointSet,
+    bridges: list[tuple[int, np.ndarray, np.ndarray]],
+    region_arms: dict[int, list[tuple[int, np.ndarray, np.ndarray]]],
+    open_arms: list[tuple[int, tuple[int, np.ndarray, np.ndarray]]],
+    tips: np.ndarray,
+    n: int,
+) -> None:
+    """Join each loop chain (no free end, its two open arms in one junction region) to the
+    chain of the region's other arm that continues one of its arms most straightly (outward
+    tangents most nearly opposite), in place (``chains``: a DisjointSet of branch labels)."""
+    free_ends = np.zeros(n + 1, np.int64)
+    for b in range(1, n + 1):
+        free_ends[chains[b]] += tips[b]
+    by_chain: dict[int, list[tuple[int, tuple[int, np.ndarray, np.ndarray]]]] = {}
+    for g, arm in open_arms:
+        by_chain.setdefault(chains[arm[0]], []).append((g, arm))
+    joins = []
+    for root, ends in by_chain.items():
+        if free_ends[root] or len(ends) != 2 or ends[0][0] != ends[1][0]:
+            continue
+        best = None
+        for _, (b, p, t) in ends:
+            for b2, p2, t2 in region_arms[ends[0][0]]:
+                if chains[b2] != root and (best is None or float(t @ t2) < best[0]):
+                    best = (float(t @ t2), b, p, b2, p2)
+        if best is not None:
+            joins.append(best[1:])
+    for b, p, b2, p2 in joins:  # decided on the chains as paired, then joined
+        chains.merge(b, b2)
+        bridges.append((b, p, p2))
 
 
 def _cables_per_part(
