@@ -612,3 +612,35 @@ def test_keep_freed_heap_switch():
 
     if sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc":
         assert on.stdout.split() == ["True", "True"]
+
+
+def test_a_crossing_patch_with_an_embedding_of_its_own_joins_a_cable():
+    """The embedding gives the patch where two cables cross a group of its own, too small to
+    be an instance: it joins the cable it borders most and leaves no hole in the foreground;
+    a speck touching nothing is still dropped; ``small_join`` off drops the patch."""
+    import cv2
+
+    from cablesort.perception.fastseg import FastSegCfg, instances_from_outputs
+    from cablesort.perception.segmenter import PostFilterCfg
+
+    h, w = 240, 320
+    a, b = np.zeros((h, w), np.uint8), np.zeros((h, w), np.uint8)
+    cv2.line(a, (20, 120), (300, 120), 1, 9)
+    cv2.line(b, (160, 10), (160, 230), 1, 9)
+    speck = np.zeros((h, w), np.uint8)
+    cv2.circle(speck, (60, 40), 8, 1, -1)
+    fg = np.where(a | b | speck, 0.95, 0.02).astype(np.float32)
+    patch = np.zeros((h // 2, w // 2), np.float32)
+    patch[57:64, 77:84] = 1  # the crossing, at half resolution
+    emb = np.zeros((6, h // 2, w // 2), np.float32)
+    emb[0] = 4 * cv2.resize(b.astype(np.float32), (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+    emb[0][patch > 0] = 0
+    emb[1][patch > 0] = 4  # its own group, far from both cables' embeddings
+    emb[2] = 4 * cv2.resize(speck.astype(np.float32), (w // 2, h // 2))
+    cfg = FastSegCfg(post=PostFilterCfg(min_area=1200))  # 300 px at 320 px wide
+    inst = instances_from_outputs(fg, emb, cfg)
+    assert len(inst) == 2
+    union = np.logical_or.reduce([i.mask for i in inst])
+    assert union[(a | b) > 0].all() and not union[speck > 0].any()
+    off = instances_from_outputs(fg, emb, replace(cfg, small_join=False))
+    assert len(off) == 2 and not np.logical_or.reduce([i.mask for i in off])[118:123, 158:163].any()

@@ -77,6 +77,10 @@ class FastSegCfg:
         split_rejoin: With ``post.split_junctions``: parts of a split mask whose mean
             embeddings lie closer than this rejoin (one cable whose loop an occluder broke
             looks like two crossing cables; 0 = parts never rejoin).
+        small_join: Groups too small for an instance (under ``post.min_area``): each of their
+            connected pieces that touches two or more kept instances joins the one it borders
+            most (the patch where two cables cross often gets an embedding of its own),
+            instead of leaving a hole in the foreground there (after the junction split).
         geo_merge: Last, merge fragments of one cable by geometry: slivers along a cable's
             edge join it, and instances on one straight-through chain of the foreground's
             skeleton whose colours agree merge (:func:`cablesort.perception.segmenter.
@@ -99,6 +103,7 @@ class FastSegCfg:
     group_radius: float = 0.0
     max_half_width: float = 0.0
     split_rejoin: float = 0.0
+    small_join: bool = True
     geo_merge: bool = False
     post: PostFilterCfg = field(default_factory=lambda: PostFilterCfg(min_score=0.5, min_area=60))
 
@@ -425,11 +430,29 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
         m = lab == k
         if m.any() and (max_hw == np.inf or half_thickness(m) <= max_hw):
             insts.append(Instance(m, float(fg[m].mean())))
+    min_area = min_area_px(cfg.post, w)
+    post = cfg.post
     if cfg.post.split_junctions:  # here, where the embeddings can veto a split
-        min_area = min_area_px(cfg.post, w)
         insts = [i for inst in insts for i in _split(inst, fg, emb, cfg, min_area)]
-        return postfilter(insts, replace(cfg.post, split_junctions=False))
-    return postfilter(insts, cfg.post)
+        post = replace(cfg.post, split_junctions=False)
+    if cfg.small_join:  # after the split: a patch joined first would change its junctions
+        insts = _join_small_groups(insts, min_area)
+    return postfilter(insts, post)
+
+
+def _join_small_groups(insts: list[Instance], min_area: int) -> list[Instance]:
+    """Disjoint instances with the pieces of those under ``min_area`` px that lie where two
+    larger ones meet given to the one they border most (:func:`_absorb_small_groups`); the
+    others keep their score and label, the small ones are left for the post-filter."""
+    if len(insts) < 3:
+        return insts
+    lab = np.zeros(insts[0].mask.shape, np.int32)
+    for k, inst in enumerate(insts, start=1):
+        lab[inst.mask] = k
+    new = _absorb_small_groups(lab, min_area)
+    if np.array_equal(new, lab):
+        return insts
+    return [Instance(new == k, i.score, i.label) for k, i in enumerate(insts, start=1)]
 
 
 def _split(
@@ -468,6 +491,40 @@ def _sample_bilinear(
     top = e[i] * (1 - fx) + e[i + 1] * fx
     bot = e[i + w] * (1 - fx) + e[i + w + 1] * fx
     return top * (1 - fy) + bot * fy
+
+
+def _absorb_small_groups(lab: np.ndarray, min_area: int) -> np.ndarray:
+    """Labels with fewer than ``min_area`` px in all: each connected piece of them that
+    borders two or more labels of at least ``min_area`` px (where cables meet: their crossing)
+    takes the one it borders most; the rest keep their label (the post-filter drops them).
+
+    Args:
+        lab: (H, W) int labels, 0 = background.
+        min_area: Smallest instance the post-filter keeps, px.
+    """
+    import cv2
+    from scipy import ndimage
+
+    area = np.bincount(lab.ravel())
+    small = (area < min_area) & (area > 0)
+    small[0] = False
+    if not small.any() or small[1:].all():
+        return lab
+    is_small = small[lab]
+    pieces, n = ndimage.label(is_small, structure=np.ones((3, 3), bool))
+    out = lab.copy()
+    kernel = np.ones((3, 3), np.uint8)
+    H, W = lab.shape
+    for k, (ys, xs) in enumerate(ndimage.find_objects(pieces), start=1):
+        y0, y1 = max(ys.start - 1, 0), min(ys.stop + 1, H)
+        x0, x1 = max(xs.start - 1, 0), min(xs.stop + 1, W)
+        piece = pieces[y0:y1, x0:x1] == k
+        ring = cv2.dilate(piece.astype(np.uint8), kernel).astype(bool) & ~piece
+        nb = lab[y0:y1, x0:x1][ring]
+        nb = nb[(nb > 0) & ~small[nb]]
+        if len(np.unique(nb)) >= 2:  # where two cables meet: their crossing
+            out[y0:y1, x0:x1][piece] = np.bincount(nb).argmax()
+    return out
 
 
 def _absorb_small_pieces(lab: np.ndarray, min_piece: int) -> np.ndarray:
