@@ -444,15 +444,19 @@ def _join_small_groups(insts: list[Instance], min_area: int) -> list[Instance]:
     """Disjoint instances with the pieces of those under ``min_area`` px that lie where two
     larger ones meet given to the one they border most (:func:`_absorb_small_groups`); the
     others keep their score and label, the small ones are left for the post-filter."""
-    if len(insts) < 3:
+    area = np.array([int(i.mask.sum()) for i in insts])
+    if len(insts) < 3 or not (area < min_area).any() or (area >= min_area).sum() < 2:
         return insts
     lab = np.zeros(insts[0].mask.shape, np.int32)
     for k, inst in enumerate(insts, start=1):
         lab[inst.mask] = k
     new = _absorb_small_groups(lab, min_area)
-    if np.array_equal(new, lab):
-        return insts
-    return [Instance(new == k, i.score, i.label) for k, i in enumerate(insts, start=1)]
+    moved = new != lab
+    changed = np.union1d(new[moved], lab[moved])  # labels that gained or gave pixels
+    out = list(insts)
+    for k in changed[changed > 0]:
+        out[k - 1] = Instance(new == k, insts[k - 1].score, insts[k - 1].label)
+    return out
 
 
 def _split(

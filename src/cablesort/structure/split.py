@@ -265,15 +265,17 @@ def _spurs(
     """(n + 1,) bool per branch label: short branches (at most ``cfg.spur_widths`` widths)
     ending free in a blob thicker than the cable (the mask reaches at least 0.75 widths from
     its boundary there, a cable half a width): the skeleton of a tight loop filled in."""
-    from scipy import ndimage
-
     n = len(tips) - 1
-    length = np.bincount(branches.ravel(), minlength=n + 1)
-    dist = cv2.distanceTransform(np.pad(crop.astype(np.uint8), 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
-    deep = np.zeros(n + 1)
-    deep[1:] = ndimage.maximum(dist, branches, np.arange(1, n + 1))
     w = max(width, 2.0)
-    return (tips > 0) & (length <= cfg.spur_widths * w) & (deep >= 0.75 * w)
+    short = (tips > 0) & (np.bincount(branches.ravel(), minlength=n + 1) <= cfg.spur_widths * w)
+    short[0] = False
+    if not short.any():
+        return short
+    on = short[branches]  # the pixels of short free branches
+    dist = cv2.distanceTransform(np.pad(crop.astype(np.uint8), 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    deep = np.zeros(n + 1, np.float32)
+    np.maximum.at(deep, branches[on], dist[on])
+    return short & (deep >= 0.75 * w)
 
 
 def _join_loops(
