@@ -506,7 +506,6 @@ def _absorb_small_groups(lab: np.ndarray, min_area: int) -> np.ndarray:
         lab: (H, W) int labels, 0 = background.
         min_area: Smallest instance the post-filter keeps, px.
     """
-    import cv2
     from scipy import ndimage
 
     area = np.bincount(lab.ravel())
@@ -514,21 +513,33 @@ def _absorb_small_groups(lab: np.ndarray, min_area: int) -> np.ndarray:
     small[0] = False
     if not small.any() or small[1:].all():
         return lab
-    is_small = small[lab]
-    pieces, n = ndimage.label(is_small, structure=np.ones((3, 3), bool))
+    pieces, _ = ndimage.label(small[lab], structure=np.ones((3, 3), bool))
     out = lab.copy()
-    kernel = np.ones((3, 3), np.uint8)
-    H, W = lab.shape
-    for k, (ys, xs) in enumerate(ndimage.find_objects(pieces), start=1):
-        y0, y1 = max(ys.start - 1, 0), min(ys.stop + 1, H)
-        x0, x1 = max(xs.start - 1, 0), min(xs.stop + 1, W)
-        piece = pieces[y0:y1, x0:x1] == k
-        ring = cv2.dilate(piece.astype(np.uint8), kernel).astype(bool) & ~piece
-        nb = lab[y0:y1, x0:x1][ring]
+    for k, box in enumerate(ndimage.find_objects(pieces), start=1):
+        sl, piece, ring = _piece_ring(pieces, k, box)
+        nb = lab[sl][ring]
         nb = nb[(nb > 0) & ~small[nb]]
         if len(np.unique(nb)) >= 2:  # where two cables meet: their crossing
-            out[y0:y1, x0:x1][piece] = np.bincount(nb).argmax()
+            out[sl][piece] = np.bincount(nb).argmax()
     return out
+
+
+def _piece_ring(
+    pieces: np.ndarray, k: int, box: tuple[slice, slice]
+) -> tuple[tuple[slice, slice], np.ndarray, np.ndarray]:
+    """Piece ``k`` of a labelled (H, W) image, given its ``ndimage.find_objects`` box: the box
+    grown by one pixel (slices), the piece's mask in it and the ring of pixels around it."""
+    import cv2
+
+    ys, xs = box
+    H, W = pieces.shape
+    sl = (
+        slice(max(ys.start - 1, 0), min(ys.stop + 1, H)),
+        slice(max(xs.start - 1, 0), min(xs.stop + 1, W)),
+    )
+    piece = pieces[sl] == k
+    ring = cv2.dilate(piece.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~piece
+    return sl, piece, ring
 
 
 def _absorb_small_pieces(lab: np.ndarray, min_piece: int) -> np.ndarray:
@@ -538,7 +549,7 @@ def _absorb_small_pieces(lab: np.ndarray, min_piece: int) -> np.ndarray:
         lab: (H, W) int labels, 0 = background.
         min_piece: Smallest piece kept as it is, px.
     """
-    import cv2
+    from scipy import ndimage
     from skimage.measure import label as cc_label
 
     cc = cc_label(lab, background=0, connectivity=2)  # one pass: same-label 8-connected pieces
@@ -548,21 +559,13 @@ def _absorb_small_pieces(lab: np.ndarray, min_piece: int) -> np.ndarray:
     if not len(small):
         return lab
     out = lab.copy()
-    kernel = np.ones((3, 3), np.uint8)
-    from scipy import ndimage
-
     objs = ndimage.find_objects(cc)
-    H, W = lab.shape
     for c in small:
-        ys, xs = objs[c - 1]
-        y0, y1 = max(ys.start - 1, 0), min(ys.stop + 1, H)
-        x0, x1 = max(xs.start - 1, 0), min(xs.stop + 1, W)
-        piece = cc[y0:y1, x0:x1] == c
-        ring = cv2.dilate(piece.astype(np.uint8), kernel).astype(bool) & ~piece
-        own = lab[y0:y1, x0:x1][piece][0]
-        nb = out[y0:y1, x0:x1][ring]
+        sl, piece, ring = _piece_ring(cc, c, objs[c - 1])
+        own = lab[sl][piece][0]
+        nb = out[sl][ring]
         nb = nb[(nb > 0) & (nb != own)]
-        out[y0:y1, x0:x1][piece] = np.bincount(nb).argmax() if len(nb) else 0
+        out[sl][piece] = np.bincount(nb).argmax() if len(nb) else 0
     return out
 
 

@@ -197,8 +197,8 @@ def _pair_arms(
     width: float,
     radius: float,
     cfg: SplitCfg,
-    tips: np.ndarray | None = None,
-    spur: np.ndarray | None = None,
+    tips: np.ndarray,
+    spur: np.ndarray,
 ) -> tuple[np.ndarray, list[tuple[int, np.ndarray, np.ndarray]]]:
     """Join skeleton branches through each junction region where one cable goes on.
 
@@ -208,7 +208,7 @@ def _pair_arms(
         width: Mask width, px.
         radius: Junction disc radius, px.
         cfg: Settings (``spur_widths``, ``join_loops``).
-        tips: (n + 1,) free skeleton ends per branch label (None: loops are not joined).
+        tips: (n + 1,) free skeleton ends per branch label.
         spur: (n + 1,) bool, the branches that are spurs of a filled loop (:func:`_spurs`).
 
     Returns:
@@ -221,8 +221,6 @@ def _pair_arms(
     chains = DisjointSet(range(n + 1))
     bridges: list[tuple[int, np.ndarray, np.ndarray]] = []
     cos_max = -np.cos(np.deg2rad(cfg.max_bend_deg))  # outward tangents nearly opposite
-    if spur is None:
-        spur = np.zeros(n + 1, bool)
     regions, n_regions = _label8(inside)
     region_arms: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}
     open_arms: list[tuple[int, tuple[int, np.ndarray, np.ndarray]]] = []  # (region, arm)
@@ -254,7 +252,7 @@ def _pair_arms(
                 chains.merge(bi, bj)
                 bridges.append((bi, pa, pb))
         open_arms += [(g, arms[i]) for i in sorted(free)]
-    if tips is not None and cfg.join_loops:
+    if cfg.join_loops:
         _join_loops(chains, bridges, region_arms, open_arms, tips, n)
     return np.array([chains[b] for b in range(n + 1)]), bridges
 
