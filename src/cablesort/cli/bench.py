@@ -14,7 +14,10 @@ from cablesort.seeds import BENCH_SEED_START
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "bench",
-        help="benchmarks: table1, table2, table3, table4, structure, robustness, real, speed",
+        help=(
+            "benchmarks: table1, table2, table3, table4, structure, grouping, robustness, real, "
+            "speed"
+        ),
     )
     bs = p.add_subparsers(dest="bench", required=True, metavar="BENCH")
 
@@ -90,6 +93,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     st.add_argument("--limit", type=int, default=None, help="at most N images")
     add_out(st, "out/bench")
     st.set_defaults(func=_structure)
+
+    gr = bs.add_parser(
+        "grouping", help="geometric chains of the true masks: how well geometry groups cables"
+    )
+    gr.add_argument("--data", required=True, help="dataset folder (COCO; the val split)")
+    gr.add_argument("--limit", type=int, default=None, help="at most N images")
+    add_out(gr, "out/bench")
+    gr.set_defaults(func=_grouping)
 
     rb = bs.add_parser("robustness", help="one model's metrics under photo-like image changes")
     rb.add_argument("--data", required=True, help="dataset folder (the val split)")
@@ -267,6 +278,13 @@ def _structure(a: argparse.Namespace) -> None:
     summary = bench_structure(a.data, a.out, masks=a.masks, limit=a.limit, checkpoint=a.checkpoint)
     print(format_structure(summary))
     print(f"-> {a.out}/structure.summary.json")
+
+
+def _grouping(a: argparse.Namespace) -> None:
+    from cablesort.bench.grouping import bench_grouping, format_grouping
+
+    print(format_grouping(bench_grouping(a.data, a.out, limit=a.limit)))
+    print(f"-> {a.out}/grouping.summary.json")
 
 
 def _robustness(a: argparse.Namespace) -> None:

@@ -1,0 +1,50 @@
+"""``cablesort bench grouping``: the geometric chains of true masks, scored."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from cablesort.bench.grouping import bench_grouping, chain_errors, format_grouping
+from cablesort.dataset.coco import encode_mask
+
+
+def _band(shape: tuple[int, int], rows: slice, cols: slice) -> np.ndarray:
+    m = np.zeros(shape, bool)
+    m[rows, cols] = True
+    return m
+
+
+def test_chain_errors_count_a_join_and_a_fragment():
+    a = _band((50, 60), slice(10, 15), slice(0, 60))
+    b = _band((50, 60), slice(30, 35), slice(0, 60))
+    left, right = a & (np.arange(60) < 30)[None], a & (np.arange(60) >= 30)[None]
+    assert chain_errors([a, b], [a, b]) == (0, 0)
+    assert chain_errors([a | b], [a, b]) == (1, 0)  # one chain holds both cables
+    assert chain_errors([left, right, b], [a, b]) == (0, 1)  # cable a in two chains
+    assert chain_errors([], [a]) == (0, 0)
+
+
+def test_two_crossing_cables_give_two_chains_and_an_empty_image_is_scored(tmp_path):
+    shape = (200, 240)
+    over = _band(shape, slice(96, 105), slice(10, 230))  # horizontal, on top
+    under = _band(shape, slice(5, 195), slice(116, 125)) & ~over  # vertical, cut by it
+    (tmp_path / "images").mkdir()
+    for k in (0, 1):
+        (tmp_path / "images" / f"{k}.png").touch()
+    images = [
+        {"id": k, "file_name": f"images/{k}.png", "height": 200, "width": 240} for k in (0, 1)
+    ]
+    anns = [
+        {"id": j, "image_id": 0, "category_id": 1, "segmentation": encode_mask(m)}
+        for j, m in enumerate((over, under))
+    ]
+    (tmp_path / "annotations.json").write_text(json.dumps({"images": images, "annotations": anns}))
+    s = bench_grouping(tmp_path, tmp_path / "out")
+    assert s["n_images"] == 2 and s["n_cables"] == 2 and s["n_chains"] == 2
+    assert s["f1"] == 1.0 and s["inst_miou"] > 0.95  # the under cable joined across the crossing
+    assert s["false_joins"] == 0 and s["fragmented"] == 0 and not s["failed"]
+    written = json.loads((tmp_path / "out" / "grouping.summary.json").read_text())
+    assert written["inst_miou"] == s["inst_miou"]
+    assert "false joins 0" in format_grouping(s)
