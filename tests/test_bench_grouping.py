@@ -26,25 +26,36 @@ def test_chain_errors_count_a_join_and_a_fragment():
     assert chain_errors([], [a]) == (0, 0)
 
 
-def test_two_crossing_cables_give_two_chains_and_an_empty_image_is_scored(tmp_path):
+def test_two_crossing_cables_give_two_chains_and_a_bad_image_is_listed(tmp_path):
+    import cv2
+
     shape = (200, 240)
     over = _band(shape, slice(96, 105), slice(10, 230))  # horizontal, on top
     under = _band(shape, slice(5, 195), slice(116, 125)) & ~over  # vertical, cut by it
     (tmp_path / "images").mkdir()
-    for k in (0, 1):
-        (tmp_path / "images" / f"{k}.png").touch()
+    rgb = np.full((*shape, 3), 90, np.uint8)
+    rgb[over], rgb[under] = (200, 40, 40), (40, 40, 200)
+    cv2.imwrite(str(tmp_path / "images" / "0.png"), rgb[..., ::-1])
+    (tmp_path / "images" / "1.png").touch()  # no cable: not read
+    (tmp_path / "images" / "2.png").write_bytes(b"not a png")
     images = [
-        {"id": k, "file_name": f"images/{k}.png", "height": 200, "width": 240} for k in (0, 1)
+        {"id": k, "file_name": f"images/{k}.png", "height": 200, "width": 240} for k in (0, 1, 2)
     ]
     anns = [
-        {"id": j, "image_id": 0, "category_id": 1, "segmentation": encode_mask(m)}
-        for j, m in enumerate((over, under))
+        {"id": j, "image_id": k, "category_id": 1, "segmentation": encode_mask(m)}
+        for k in (0, 2)
+        for j, m in enumerate((over, under), start=2 * k)
     ]
     (tmp_path / "annotations.json").write_text(json.dumps({"images": images, "annotations": anns}))
-    s = bench_grouping(tmp_path, tmp_path / "out")
-    assert s["n_images"] == 2 and s["n_cables"] == 2 and s["n_chains"] == 2
-    assert s["f1"] == 1.0 and s["inst_miou"] > 0.95  # the under cable joined across the crossing
-    assert s["false_joins"] == 0 and s["fragmented"] == 0 and not s["failed"]
+    for colour in (True, False):
+        s = bench_grouping(tmp_path, tmp_path / "out", colour=colour)
+        assert s["n_images"] == 2 + (not colour) and s["n_chains"] == 2 * (1 + (not colour))
+        assert s["f1"] == 1.0 and s["inst_miou"] > 0.95  # the under cable joined across
+        assert s["false_joins"] == 0 and s["fragmented"] == 0
+        reasons = [f["reason"] for f in s["failed"]]
+        assert len(reasons) == colour and all(
+            r.endswith("2.png: not a readable image") for r in reasons
+        )
     written = json.loads((tmp_path / "out" / "grouping.summary.json").read_text())
-    assert written["inst_miou"] == s["inst_miou"]
+    assert written["inst_miou"] == s["inst_miou"] and written["colour"] is False
     assert "false joins 0" in format_grouping(s)

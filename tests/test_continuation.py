@@ -6,7 +6,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from cablesort.structure.continuation import geometric_chains, merge_along_chains
+from cablesort.structure.continuation import ContinuationCfg, geometric_chains, merge_along_chains
+from cablesort.structure.split import SplitCfg
 
 H, W = 360, 480
 
@@ -110,3 +111,29 @@ def test_chains_split_two_same_coloured_cables_given_one_group_and_keep_a_figure
     assert mask_shape(eight).free_ends(2.0) == 2
     kept = split_many_ended(rgb8, [Instance(eight, 0.9)])
     assert len(kept) == 1 and (kept[0].mask == eight).all()
+
+
+def test_colour_tells_two_cables_that_touch_and_part_from_two_that_cross():
+    """A red V over a blue Λ, touching at their tips: each cable's way in continues the other's
+    way out more straightly (2° against 44°), so geometry alone pairs them as an X; with the
+    image's colour each chain keeps one cable."""
+
+    def poly(pts: list[tuple[int, int]]) -> np.ndarray:
+        m = np.zeros((200, 240), np.uint8)
+        cv2.polylines(m, [np.array(pts, np.int32)], False, 1, 9)
+        return m > 0
+
+    red = poly([(10, 50), (120, 98), (230, 50)])
+    blue = poly([(10, 150), (120, 106), (230, 150)]) & ~red
+    rgb = np.full((200, 240, 3), 90, np.uint8)
+    rgb[red], rgb[blue] = (200, 40, 40), (40, 40, 200)
+    for image, pure in ((rgb, True), (None, False)):
+        chains = [
+            c for c in geometric_chains([red, blue], ContinuationCfg(), image) if c.sum() > 200
+        ]
+        share = sorted(float((c & red).sum() / c.sum()) for c in chains)
+        assert len(chains) == 2
+        assert (share[0] < 0.05 and share[1] > 0.95) == pure, share
+    off = ContinuationCfg(split=SplitCfg(max_colour_dist=0.0))  # the switch: geometry alone
+    chains = [c for c in geometric_chains([red, blue], off, rgb) if c.sum() > 200]
+    assert all(0.3 < (c & red).sum() / c.sum() < 0.7 for c in chains)

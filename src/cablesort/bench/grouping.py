@@ -4,9 +4,9 @@
 skeleton is cut at its junctions and the arms are paired by straight continuation into
 *chains*, one per cable as geometry sees it
 (:func:`cablesort.structure.continuation.geometric_chains`). This bench feeds that step the
-best foreground there is, the union of a dataset's true instance masks, and scores the chains
-as instances against the truth, so the geometric continuation is measured apart from any
-network:
+best foreground there is, the union of a dataset's true instance masks, with the image's colour
+(as ``+geo`` gives it; ``colour=False``: geometry alone), and scores the chains as instances
+against the truth, so the continuation is measured apart from any network:
 
 - ``inst_miou``, ``f1``, ``precision``, ``recall``: the Table II metrics
   (:mod:`cablesort.perception.metrics`) of the chains of at least ``min_area`` px (what an
@@ -54,7 +54,11 @@ def chain_errors(chains: list[np.ndarray], gt: list[np.ndarray]) -> tuple[int, i
 
 
 def bench_grouping(
-    data: str | Path, out: str | Path, limit: int | None = None, min_area: int = 800
+    data: str | Path,
+    out: str | Path,
+    limit: int | None = None,
+    min_area: int = 800,
+    colour: bool = True,
 ) -> dict[str, Any]:
     """Score the geometric chains of each image's true foreground; writes
     ``DIR/grouping.summary.json`` and returns it.
@@ -64,11 +68,14 @@ def bench_grouping(
         out: Output folder.
         limit: Score only the first this many images.
         min_area: Chains smaller than this (px) are not counted as instances.
+        colour: Give the chains the image's colour (arms pair only where colours agree);
+            False: geometry alone (the images are then not read).
 
     Raises:
         SpecError: no images in ``data``.
     """
     from cablesort.dataset.reader import load_coco_dir
+    from cablesort.io import read_rgb
     from cablesort.perception.instance import instances_from_coco
     from cablesort.perception.metrics import aggregate, score_image
     from cablesort.structure.continuation import ContinuationCfg, geometric_chains
@@ -83,8 +90,11 @@ def bench_grouping(
     for path, anns, _ in items:
         try:
             gt = [i.mask for i in instances_from_coco(anns)]
+            rgb = read_rgb(path) if colour and gt else None
+            if rgb is not None and rgb.shape[:2] != gt[0].shape:
+                raise SpecError(str(path), f"image {rgb.shape[:2]} and masks {gt[0].shape} differ")
             t0 = time.perf_counter()
-            chains = geometric_chains(gt, cfg) if gt else []
+            chains = geometric_chains(gt, cfg, rgb) if gt else []
             times.append(time.perf_counter() - t0)
             chains = [c for c in chains if int(c.sum()) >= min_area]
             scores.append(score_image(chains, gt))
@@ -107,6 +117,7 @@ def bench_grouping(
         "fragmented": frags,
         "ms_per_image": 1000.0 * float(np.mean(times)) if times else 0.0,
         "min_area": min_area,
+        "colour": colour,
         "failed": failed,
         "hardware": hardware(),
         "environment": environment(),
@@ -118,7 +129,8 @@ def bench_grouping(
 def format_grouping(summary: dict[str, Any]) -> str:
     """The summary as a few lines of text."""
     lines = [
-        f"geometric chains of the true masks ({summary['n_images']} images, "
+        f"geometric chains of the true masks{'' if summary['colour'] else ', geometry alone'} "
+        f"({summary['n_images']} images, "
         f"{summary['n_cables']} cables, {summary['n_chains']} chains):",
         f"  InstmIoU {summary['inst_miou']:.3f}  F1 {summary['f1']:.3f}  "
         f"(precision {summary['precision']:.3f}, recall {summary['recall']:.3f})",

@@ -99,6 +99,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     gr.add_argument("--data", required=True, help="dataset folder (COCO; the val split)")
     gr.add_argument("--limit", type=int, default=None, help="at most N images")
+    gr.add_argument(
+        "--geometry-only",
+        action="store_true",
+        help="pair arms by geometry alone (default: colours must agree too, as in +geo)",
+    )
     add_out(gr, "out/bench")
     gr.set_defaults(func=_grouping)
 
@@ -283,7 +288,8 @@ def _structure(a: argparse.Namespace) -> None:
 def _grouping(a: argparse.Namespace) -> None:
     from cablesort.bench.grouping import bench_grouping, format_grouping
 
-    print(format_grouping(bench_grouping(a.data, a.out, limit=a.limit)))
+    summary = bench_grouping(a.data, a.out, limit=a.limit, colour=not a.geometry_only)
+    print(format_grouping(summary))
     print(f"-> {a.out}/grouping.summary.json")
 
 

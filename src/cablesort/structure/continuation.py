@@ -3,7 +3,9 @@
 A learned embedding cuts a cable that crosses itself (or a same-coloured neighbour) into
 fragments. Here the union of all predicted masks is traced as a skeleton; at each junction the
 arms pair by straight continuation (minimal bending, as classical DLO trackers such as mBEST
-do; :func:`cablesort.structure.split.split_at_junctions`), which turns each connected piece of
+do; :func:`cablesort.structure.split.split_at_junctions`) where their colours agree (since
+0.15.0: at a shallow crossing the colour tells two cables that cross from two that touch and
+part), which turns each connected piece of
 foreground into *chains*, one per cable as geometry sees it. Predicted instances lying on the
 same chain are merged when their mean colours agree (CIELAB distance below
 ``max_colour_dist``): geometry says they continue each other, colour does not object.
@@ -83,22 +85,30 @@ class ContinuationCfg:
 
 
 def geometric_chains(
-    masks: list[np.ndarray], cfg: ContinuationCfg | None = None
+    masks: list[np.ndarray], cfg: ContinuationCfg | None = None, rgb: np.ndarray | None = None
 ) -> list[np.ndarray]:
     """The cables geometry sees in the union of ``masks`` ((H, W) bool each): per connected
-    piece of foreground, its chains through the skeleton's junctions (a partition of it)."""
+    piece of foreground, its chains through the skeleton's junctions (a partition of it).
+
+    With ``rgb`` ((H, W, 3) uint8, the image) and ``cfg.split.max_colour_dist`` > 0, two arms
+    of a junction pair only when their colours agree as well (CIELAB, lightness divided by
+    ``cfg.lightness_weight``, as the chain merge measures colour)."""
     cfg = cfg or ContinuationCfg()
     if not masks:
         return []
     union = np.logical_or.reduce(masks).astype(np.uint8)
     n, lab = cv2.connectedComponents(union, connectivity=8)
     out: list[np.ndarray] = []
+    colour = None
+    if rgb is not None and cfg.split.max_colour_dist > 0:
+        colour = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2LAB).astype(np.float32)
+        colour /= np.array([cfg.lightness_weight, 1.0, 1.0], np.float32)
     for k in range(1, n):
         piece = lab == k
         if piece.sum() < cfg.min_area:
             out.append(piece)
             continue
-        out += split_at_junctions(piece, cfg.split, min_area=cfg.min_area)
+        out += split_at_junctions(piece, cfg.split, min_area=cfg.min_area, colour=colour)
     return out
 
 
@@ -174,7 +184,7 @@ def merge_along_chains(
     host = absorb_slivers(masks, cfg)
     parent = list(host)
     owner = np.zeros(masks[0].shape, np.int32)
-    for k, c in enumerate(geometric_chains(masks, cfg)):
+    for k, c in enumerate(geometric_chains(masks, cfg, rgb)):
         owner[c] = k + 1
     lab = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(float)
     weight = np.array([cfg.lightness_weight, 1.0, 1.0])  # lightness counts less than hue

@@ -8,6 +8,10 @@ crossing, bending little), and the branches joined through pairs form *chains*. 
 one cable (a cable crossing itself joins up through its loop); several chains, each long enough
 to be a cable, split the mask: every pixel goes to the chain nearest to it in the image.
 
+Given the image's colour, arms pair only when their colours agree too (``max_colour_dist``): at a
+shallow crossing, two cables that touch and part again look as straight as two that cross, and
+their colours tell which.
+
 Two rules keep a tight loop with its cable, where its crossing is too bent to pair straight: a
 loop small enough to be filled in leaves a short spur into a blob beside the neck, and a
 junction with two arms besides such spurs is one cable bending; an open loop whose chain has no
@@ -52,6 +56,12 @@ class SplitCfg:
         join_loops: A chain without a free end whose two open ends meet at one junction is
             a loop of the cable going through that junction (a cable has two ends; only its
             own loop comes back to the crossing it left), and joins it.
+        max_colour_dist: Given the image's colour (``split_at_junctions(colour=...)``), two
+            arms pair only when their mean colours along the arm (up to twice the tangent's
+            reach from the junction, where the crossing's shade has faded) are closer than
+            this: a cable keeps its colour through a crossing. In the units of the colour
+            given (:func:`cablesort.structure.continuation.geometric_chains` gives CIELAB
+            with lightness divided by its ``lightness_weight``). 0: geometry alone.
     """
 
     max_bend_deg: float = 50.0
@@ -59,6 +69,7 @@ class SplitCfg:
     max_hole_area: int = 64
     spur_widths: float = 2.0
     join_loops: bool = True
+    max_colour_dist: float = 30.0
 
 
 def _label8(img: np.ndarray) -> tuple[np.ndarray, int]:
@@ -85,8 +96,8 @@ def _fill_small_holes(mask: np.ndarray, max_area: int) -> np.ndarray:
 
 
 def _arms(
-    branches: np.ndarray, region: np.ndarray, reach: float
-) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    branches: np.ndarray, region: np.ndarray, reach: float, colour: np.ndarray | None = None
+) -> tuple[list[tuple[int, np.ndarray, np.ndarray]], list[np.ndarray]]:
     """Arms leaving one junction region: where skeleton branches start outside it.
 
     Args:
@@ -94,17 +105,20 @@ def _arms(
         region: (h, w) bool, one connected union of junction discs.
         reach: Length of arm (px from the region) over which its direction is measured.
 
+        colour: (h, w, 3) image colour to average along each arm, or None.
+
     Returns:
-        (branch label, start point (col, row), unit outward tangent) per arm.
+        (branch label, start point (col, row), unit outward tangent) per arm, and the mean
+        colour (3,) of each arm's skeleton pixels (an empty list without ``colour``).
     """
     rows, cols = np.flatnonzero(region.any(axis=1)), np.flatnonzero(region.any(axis=0))
-    m = int(np.ceil(reach)) + 3
+    m = int(np.ceil(reach if colour is None else 2 * reach)) + 3
     y0, x0 = max(rows[0] - m, 0), max(cols[0] - m, 0)
     y1, x1 = min(rows[-1] + m + 1, region.shape[0]), min(cols[-1] + m + 1, region.shape[1])
     reg, br = region[y0:y1, x0:x1], branches[y0:y1, x0:x1]
     dreg = cv2.distanceTransform((~reg).astype(np.uint8), cv2.DIST_L2, 5)
     lab, n = _label8((br > 0) & (dreg <= reach))
-    out = []
+    out, cols_ = [], []
     for k in range(1, n + 1):
         r, c = np.nonzero(lab == k)
         d = dreg[r, c]
@@ -119,7 +133,10 @@ def _arms(
         if nv > 1.0:
             b = int(np.bincount(br[r, c]).argmax())
             out.append((b, p0, v / nv))
-    return out
+            if colour is not None:  # the colour further out: less of the crossing's shade
+                rc, cc = np.nonzero((br == b) & (dreg <= 2 * reach))
+                cols_.append(colour[rc + y0, cc + x0].mean(axis=0))
+    return out, cols_
 
 
 def _offset(pa: np.ndarray, ta: np.ndarray, pb: np.ndarray) -> float:
@@ -129,7 +146,10 @@ def _offset(pa: np.ndarray, ta: np.ndarray, pb: np.ndarray) -> float:
 
 
 def split_at_junctions(
-    mask: np.ndarray, cfg: SplitCfg | None = None, min_area: int = 0
+    mask: np.ndarray,
+    cfg: SplitCfg | None = None,
+    min_area: int = 0,
+    colour: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     """The cables one instance mask holds.
 
@@ -138,6 +158,8 @@ def split_at_junctions(
         cfg: Settings.
         min_area: A part smaller than this (px) goes to the part it borders most (an instance
             filter would drop it, and the foreground with it).
+        colour: (H, W, 3) float colour of the image the mask is of, for the colour test of
+            ``cfg.max_colour_dist``; None pairs arms by geometry alone.
 
     Returns:
         (H, W) bool masks partitioning ``mask``: ``[mask]`` itself unless its skeleton has
@@ -167,8 +189,9 @@ def split_at_junctions(
     if n < 2:
         return [mask]
     tips = np.bincount(branches[skeleton_ends(skel) & (branches > 0)], minlength=n + 1)
+    col = None if colour is None else colour[r0:r1, c0:c1]
     roots, bridges = _pair_arms(
-        branches, inside, width, radius, cfg, tips, _spurs(branches, crop, tips, width, cfg)
+        branches, inside, width, radius, cfg, tips, _spurs(branches, crop, tips, width, cfg), col
     )
     parts, _ = _label8(crop)
     cables_in = _cables_per_part(branches, roots, parts, cfg.min_chain_widths * max(width, 2.0))
@@ -199,6 +222,7 @@ def _pair_arms(
     cfg: SplitCfg,
     tips: np.ndarray,
     spur: np.ndarray,
+    colour: np.ndarray | None = None,
 ) -> tuple[np.ndarray, list[tuple[int, np.ndarray, np.ndarray]]]:
     """Join skeleton branches through each junction region where one cable goes on.
 
@@ -210,6 +234,7 @@ def _pair_arms(
         cfg: Settings (``spur_widths``, ``join_loops``).
         tips: (n + 1,) free skeleton ends per branch label.
         spur: (n + 1,) bool, the branches that are spurs of a filled loop (:func:`_spurs`).
+        colour: (h, w, 3) float image colour (``cfg.max_colour_dist``), or None.
 
     Returns:
         roots: (n + 1,) chain id per branch label (index 0 unused).
@@ -225,7 +250,7 @@ def _pair_arms(
     region_arms: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}
     open_arms: list[tuple[int, tuple[int, np.ndarray, np.ndarray]]] = []  # (region, arm)
     for g in range(1, n_regions + 1):
-        arms = _arms(branches, regions == g, max(6.0, 1.5 * width))
+        arms, ac = _arms(branches, regions == g, max(6.0, 1.5 * width), colour)
         long_arms = [a for a in arms if not spur[a[0]]]
         bend = len(long_arms) == 2 < len(arms)  # spurs aside, one cable bending here
         if bend:
@@ -237,6 +262,10 @@ def _pair_arms(
             for i in range(len(arms))
             for j in range(i + 1, len(arms))
         )
+        if colour is not None and cfg.max_colour_dist > 0 and not bend:
+            pairs = [
+                p for p in pairs if float(np.linalg.norm(ac[p[1]] - ac[p[2]])) < cfg.max_colour_dist
+            ]
         for cosang, i, j in pairs:
             if cosang > cos_max and not bend:
                 break
