@@ -100,9 +100,12 @@ def geometric_chains(
     n, lab = cv2.connectedComponents(union, connectivity=8)
     out: list[np.ndarray] = []
     colour = None
-    if rgb is not None and cfg.split.max_colour_dist > 0:
-        colour = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2LAB).astype(np.float32)
-        colour /= np.array([cfg.lightness_weight, 1.0, 1.0], np.float32)
+    if rgb is not None and cfg.split.max_colour_dist > 0:  # converted on the union's box only
+        rows, cols = np.flatnonzero(union.any(axis=1)), np.flatnonzero(union.any(axis=0))
+        box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+        colour = np.empty(rgb.shape, np.float32)  # read only on the masks, inside the box
+        lab_box = cv2.cvtColor(np.ascontiguousarray(rgb[box]), cv2.COLOR_RGB2LAB)
+        colour[box] = lab_box / np.array([cfg.lightness_weight, 1.0, 1.0], np.float32)
     for k in range(1, n):
         piece = lab == k
         if piece.sum() < cfg.min_area:

@@ -96,8 +96,8 @@ def _fill_small_holes(mask: np.ndarray, max_area: int) -> np.ndarray:
 
 
 def _arms(
-    branches: np.ndarray, region: np.ndarray, reach: float, colour: np.ndarray | None = None
-) -> tuple[list[tuple[int, np.ndarray, np.ndarray]], list[np.ndarray]]:
+    branches: np.ndarray, region: np.ndarray, reach: float
+) -> list[tuple[int, np.ndarray, np.ndarray]]:
     """Arms leaving one junction region: where skeleton branches start outside it.
 
     Args:
@@ -105,20 +105,17 @@ def _arms(
         region: (h, w) bool, one connected union of junction discs.
         reach: Length of arm (px from the region) over which its direction is measured.
 
-        colour: (h, w, 3) image colour to average along each arm, or None.
-
     Returns:
-        (branch label, start point (col, row), unit outward tangent) per arm, and the mean
-        colour (3,) of each arm's skeleton pixels (an empty list without ``colour``).
+        (branch label, start point (col, row), unit outward tangent) per arm.
     """
     rows, cols = np.flatnonzero(region.any(axis=1)), np.flatnonzero(region.any(axis=0))
-    m = int(np.ceil(reach if colour is None else 2 * reach)) + 3
+    m = int(np.ceil(reach)) + 3
     y0, x0 = max(rows[0] - m, 0), max(cols[0] - m, 0)
     y1, x1 = min(rows[-1] + m + 1, region.shape[0]), min(cols[-1] + m + 1, region.shape[1])
     reg, br = region[y0:y1, x0:x1], branches[y0:y1, x0:x1]
     dreg = cv2.distanceTransform((~reg).astype(np.uint8), cv2.DIST_L2, 5)
     lab, n = _label8((br > 0) & (dreg <= reach))
-    out, cols_ = [], []
+    out = []
     for k in range(1, n + 1):
         r, c = np.nonzero(lab == k)
         d = dreg[r, c]
@@ -133,10 +130,7 @@ def _arms(
         if nv > 1.0:
             b = int(np.bincount(br[r, c]).argmax())
             out.append((b, p0, v / nv))
-            if colour is not None:  # the colour further out: less of the crossing's shade
-                rc, cc = np.nonzero((br == b) & (dreg <= 2 * reach))
-                cols_.append(colour[rc + y0, cc + x0].mean(axis=0))
-    return out, cols_
+    return out
 
 
 def _offset(pa: np.ndarray, ta: np.ndarray, pb: np.ndarray) -> float:
@@ -249,8 +243,10 @@ def _pair_arms(
     regions, n_regions = _label8(inside)
     region_arms: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}
     open_arms: list[tuple[int, tuple[int, np.ndarray, np.ndarray]]] = []  # (region, arm)
+    members = None  # each branch's pixels, for the colour test
     for g in range(1, n_regions + 1):
-        arms, ac = _arms(branches, regions == g, max(6.0, 1.5 * width), colour)
+        reach = max(6.0, 1.5 * width)
+        arms = _arms(branches, regions == g, reach)
         long_arms = [a for a in arms if not spur[a[0]]]
         bend = len(long_arms) == 2 < len(arms)  # spurs aside, one cable bending here
         if bend:
@@ -263,6 +259,9 @@ def _pair_arms(
             for j in range(i + 1, len(arms))
         )
         if colour is not None and cfg.max_colour_dist > 0 and not bend:
+            if members is None:
+                members = _members(branches)
+            ac = [_arm_colour(members, a, colour, 2 * reach) for a in arms]
             pairs = [
                 p for p in pairs if float(np.linalg.norm(ac[p[1]] - ac[p[2]])) < cfg.max_colour_dist
             ]
@@ -284,6 +283,36 @@ def _pair_arms(
     if cfg.join_loops:
         _join_loops(chains, bridges, region_arms, open_arms, tips, n)
     return np.array([chains[b] for b in range(n + 1)]), bridges
+
+
+def _members(branches: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(rows, cols) of each branch label's pixels, index 0 unused (one sort, not one scan of
+    the crop per branch)."""
+    flat = branches.ravel()
+    idx = np.flatnonzero(flat)
+    idx = idx[np.argsort(flat[idx], kind="stable")]
+    bounds = np.searchsorted(flat[idx], np.arange(int(branches.max()) + 2))
+    rows, cols = np.divmod(idx, branches.shape[1])
+    return [
+        (rows[bounds[b] : bounds[b + 1]], cols[bounds[b] : bounds[b + 1]])
+        for b in range(len(bounds) - 1)
+    ]
+
+
+def _arm_colour(
+    members: list[tuple[np.ndarray, np.ndarray]],
+    arm: tuple[int, np.ndarray, np.ndarray],
+    colour: np.ndarray,
+    reach: float,
+) -> np.ndarray:
+    """Mean colour (3,) of an arm's skeleton pixels within ``reach`` px of its start (twice
+    the tangent's reach: further out, less of the crossing's shade)."""
+    b, p, _ = arm
+    r, c = members[b]
+    near = (c - p[0]) ** 2 + (r - p[1]) ** 2 <= reach**2
+    if not near.any():  # cannot happen for an arm (it starts on its branch); be safe
+        near = np.ones(len(r), bool)
+    return colour[r[near], c[near]].mean(axis=0)
 
 
 def _spurs(
