@@ -14,6 +14,7 @@ from cablesort.cli import (
     bench,
     dataset,
     demo,
+    pairing,
     plan,
     plot,
     report,
@@ -27,7 +28,7 @@ from cablesort.errors import CableSortError
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
-COMMANDS = (demo, scene, dataset, segment, plan, train, tune, robot, bench, plot, report)
+COMMANDS = (demo, scene, dataset, segment, plan, train, tune, pairing, robot, bench, plot, report)
 """The command modules, in the order ``--help`` lists them."""
 
 

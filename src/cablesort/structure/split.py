@@ -62,6 +62,10 @@ class SplitCfg:
             this: a cable keeps its colour through a crossing. In the units of the colour
             given (:func:`cablesort.structure.continuation.geometric_chains` gives CIELAB
             with lightness divided by its ``lightness_weight``). 0: geometry alone.
+        pair_model: Given the image's colour, arms pair by a learned test instead
+            (:mod:`cablesort.structure.pairing`): the shipped model (``"default"``,
+            ``cablesort/models/pairing.json``), a model file of your own (``cablesort
+            pairing``), or None for the rule above. Without an image the rule decides.
     """
 
     max_bend_deg: float = 50.0
@@ -70,6 +74,7 @@ class SplitCfg:
     spur_widths: float = 2.0
     join_loops: bool = True
     max_colour_dist: float = 30.0
+    pair_model: str | None = "default"
 
 
 def _label8(img: np.ndarray) -> tuple[np.ndarray, int]:
@@ -162,27 +167,10 @@ def split_at_junctions(
 
     cfg = cfg or SplitCfg()
     mask = np.asarray(mask, bool)
-    if mask.sum() < 30:
+    g = _graph(mask, cfg)
+    if g is None:
         return [mask]
-    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-    r0, c0 = max(rows[0] - 2, 0), max(cols[0] - 2, 0)
-    r1, c1 = min(rows[-1] + 3, mask.shape[0]), min(cols[-1] + 3, mask.shape[1])
-    crop = _fill_small_holes(mask[r0:r1, c0:c1], cfg.max_hole_area)
-    skel, width = skeleton_width(crop)
-    if skel.sum() < 4:
-        return [mask]
-    radius = junction_radius(width)
-    junctions = skeleton_junctions(skel, radius)  # (K, 2) col, row
-    if not len(junctions):
-        return [mask]
-    discs = np.zeros(skel.shape, np.uint8)
-    for jc in junctions:
-        cv2.circle(discs, (int(round(jc[0])), int(round(jc[1]))), int(round(radius)), 1, -1)
-    inside = discs > 0
-    branches, n = _label8(skel & ~inside)
-    if n < 2:
-        return [mask]
-    tips = np.bincount(branches[skeleton_ends(skel) & (branches > 0)], minlength=n + 1)
+    (r0, r1, c0, c1), crop, width, radius, inside, branches, tips = g
     col = None if colour is None else colour[r0:r1, c0:c1]
     roots, bridges = _pair_arms(
         branches, inside, width, radius, cfg, tips, _spurs(branches, crop, tips, width, cfg), col
@@ -206,6 +194,94 @@ def split_at_junctions(
         m[r0:r1, c0:c1] = owner == k
         out.append(m)
     return out if len(out) > 1 else [mask]
+
+
+def _graph(
+    mask: np.ndarray, cfg: SplitCfg
+) -> (
+    tuple[tuple[int, int, int, int], np.ndarray, float, float, np.ndarray, np.ndarray, np.ndarray]
+    | None
+):
+    """The skeleton graph of one mask, on its crop: box (r0, r1, c0, c1), the crop with small
+    holes filled, width and junction radius (px), the junction discs (bool), branch labels 1..n
+    (the skeleton minus the discs) and free ends per label (n + 1,); None when the skeleton has
+    no junction with two or more branches."""
+    if mask.sum() < 30:
+        return None
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    r0, c0 = max(rows[0] - 2, 0), max(cols[0] - 2, 0)
+    r1, c1 = min(rows[-1] + 3, mask.shape[0]), min(cols[-1] + 3, mask.shape[1])
+    crop = _fill_small_holes(mask[r0:r1, c0:c1], cfg.max_hole_area)
+    skel, width = skeleton_width(crop)
+    if skel.sum() < 4:
+        return None
+    radius = junction_radius(width)
+    junctions = skeleton_junctions(skel, radius)  # (K, 2) col, row
+    if not len(junctions):
+        return None
+    discs = np.zeros(skel.shape, np.uint8)
+    for jc in junctions:
+        cv2.circle(discs, (int(round(jc[0])), int(round(jc[1]))), int(round(radius)), 1, -1)
+    inside = discs > 0
+    branches, n = _label8(skel & ~inside)
+    if n < 2:
+        return None
+    tips = np.bincount(branches[skeleton_ends(skel) & (branches > 0)], minlength=n + 1)
+    return (r0, r1, c0, c1), crop, width, radius, inside, branches, tips
+
+
+def junction_pair_samples(
+    masks: list[np.ndarray], colour: np.ndarray | None, cfg: SplitCfg | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Training samples for :class:`cablesort.structure.pairing.PairModel` from one image's
+    true instance masks: for every junction of their union's skeleton, each pair of its arms
+    (spurs of filled loops left out), its features and whether both arms lie on one true cable.
+
+    Args:
+        masks: (H, W) bool true instance masks.
+        colour: (H, W, 3) float colour as :func:`cablesort.structure.continuation.
+            geometric_chains` gives it (CIELAB, lightness divided by 2), or None.
+        cfg: Settings.
+
+    Returns:
+        Features (m, len(pairing.FEATURES)) and labels (m,) 1 = one cable.
+    """
+    from cablesort.structure.pairing import FEATURES, pair_features
+
+    cfg = cfg or SplitCfg()
+    xs, ys = [np.zeros((0, len(FEATURES)))], [np.zeros(0)]
+    if not masks:
+        return xs[0], ys[0]
+    truth = np.zeros(masks[0].shape, np.int32)
+    for k, m in enumerate(masks, start=1):
+        truth[m] = k
+    n_pieces, pieces = cv2.connectedComponents((truth > 0).astype(np.uint8), connectivity=8)
+    for k in range(1, n_pieces):
+        g = _graph(pieces == k, cfg)
+        if g is None:
+            continue
+        (r0, r1, c0, c1), crop, width, _, inside, branches, tips = g
+        spur = _spurs(branches, crop, tips, width, cfg)
+        members = _members(branches)
+        label = np.zeros(len(members), np.int64)  # the true cable under most of each branch
+        t = truth[r0:r1, c0:c1]
+        for b in range(1, len(members)):
+            v = t[members[b]]
+            v = v[v > 0]
+            label[b] = np.bincount(v).argmax() if v.size else 0
+        col = None if colour is None else colour[r0:r1, c0:c1]
+        regions, n_regions = _label8(inside)
+        reach = max(6.0, 1.5 * width)
+        for r in range(1, n_regions + 1):
+            arms = [a for a in _arms(branches, regions == r, reach) if not spur[a[0]]]
+            ac = None if col is None else [_arm_colour(members, a, col, 2 * reach) for a in arms]
+            pairs, x = pair_features(arms, ac, width)
+            if not pairs:
+                continue
+            la = [label[a[0]] for a in arms]
+            xs.append(x)
+            ys.append(np.array([float(la[i] == la[j] and la[i] > 0) for i, j in pairs]))
+    return np.concatenate(xs), np.concatenate(ys)
 
 
 def _pair_arms(
@@ -244,6 +320,7 @@ def _pair_arms(
     region_arms: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}
     open_arms: list[tuple[int, tuple[int, np.ndarray, np.ndarray]]] = []  # (region, arm)
     members = None  # each branch's pixels, for the colour test
+    model = _model(cfg) if colour is not None else None
     for g in range(1, n_regions + 1):
         reach = max(6.0, 1.5 * width)
         arms = _arms(branches, regions == g, reach)
@@ -253,6 +330,24 @@ def _pair_arms(
             arms = long_arms
         region_arms[g] = arms
         free = set(range(len(arms)))
+        if model is not None and not bend:  # the learned test, most probable pair first
+            from cablesort.structure.pairing import pair_features
+
+            if members is None:
+                members = _members(branches)
+            ac = [_arm_colour(members, a, colour, 2 * reach) for a in arms]
+            idx, x = pair_features(arms, ac, width)
+            prob = model.prob(x)
+            for k in np.argsort(-prob, kind="stable"):
+                i, j = idx[k]
+                if prob[k] <= 0.5:
+                    break
+                if i in free and j in free:
+                    free -= {i, j}
+                    chains.merge(arms[i][0], arms[j][0])
+                    bridges.append((arms[i][0], arms[i][1], arms[j][1]))
+            open_arms += [(g, arms[i]) for i in sorted(free)]
+            continue
         pairs = sorted(
             (float(arms[i][2] @ arms[j][2]), i, j)
             for i in range(len(arms))
@@ -283,6 +378,15 @@ def _pair_arms(
     if cfg.join_loops:
         _join_loops(chains, bridges, region_arms, open_arms, tips, n)
     return np.array([chains[b] for b in range(n + 1)]), bridges
+
+
+def _model(cfg: SplitCfg):
+    """The pairing model ``cfg.pair_model`` names (None: the hand rule)."""
+    if not cfg.pair_model:
+        return None
+    from cablesort.structure.pairing import DEFAULT_PAIR_MODEL, load_pair_model
+
+    return load_pair_model(DEFAULT_PAIR_MODEL if cfg.pair_model == "default" else cfg.pair_model)
 
 
 def _members(branches: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -1,0 +1,220 @@
+"""A learned test for which arms of a skeleton junction are one cable going on.
+
+At a junction the skeleton's arms pair into cables (:mod:`cablesort.structure.split`). The hand
+rule pairs the straightest arms within 50° whose starts lie on one line and, given the image,
+whose colours agree. Here a logistic model gives each pair of arms a probability of being one
+cable from eight numbers the rule looks at too, and the arms pair greedily, most probable first,
+while it exceeds one half. It is fit on the true masks of the training range
+(:func:`pair_samples`, ``cablesort pairing``): a junction's arms carry the label of the true cable
+their skeleton lies on.
+
+Features of a pair of arms i, j (outward unit tangents t, starts p, px; width w of the mask):
+``bend`` (rad, 0 = straight on), ``offset`` (distance of p_j from the line through p_i along the
+arms' mean direction, in widths), ``gap`` (|p_i - p_j| in widths), ``colour`` (distance of the
+arms' mean colours; 0 without an image), ``arms`` (arms of the junction), ``excess_i`` and
+``excess_j`` (how much more the pair bends than the straightest partner each arm has, rad),
+``width`` (px; recorded, not used by the model).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "FEATURES",
+    "PairModel",
+    "DEFAULT_PAIR_MODEL",
+    "pair_features",
+    "design",
+    "fit_pair_model",
+    "load_pair_model",
+    "samples_from_dataset",
+]
+
+FEATURES = ("bend", "offset", "gap", "colour", "arms", "excess_i", "excess_j", "width")
+DEFAULT_PAIR_MODEL = Path(__file__).resolve().parents[1] / "models" / "pairing.json"
+COLOUR_SCALE = 30.0  # the chain merge's colour threshold: the colour feature in its units
+
+
+def _offset(pa: np.ndarray, ta: np.ndarray, pb: np.ndarray) -> float:
+    d = pb - pa
+    return float(abs(d[0] * ta[1] - d[1] * ta[0]))
+
+
+def pair_features(
+    arms: list[tuple[int, np.ndarray, np.ndarray]],
+    colours: list[np.ndarray] | None,
+    width: float,
+) -> tuple[list[tuple[int, int]], np.ndarray]:
+    """Every pair (i < j) of one junction's arms and its features.
+
+    Args:
+        arms: (branch label, start (col, row) px, unit outward tangent) per arm.
+        colours: Mean colour (3,) per arm, or None (the colour feature is then 0).
+        width: Mask width, px.
+
+    Returns:
+        The pairs and their features, (m, len(FEATURES)).
+    """
+    na = len(arms)
+    if na < 2:
+        return [], np.zeros((0, len(FEATURES)))
+    t = np.array([a[2] for a in arms])
+    bend = np.pi - np.arccos(np.clip(t @ t.T, -1.0, 1.0))
+    np.fill_diagonal(bend, np.inf)
+    best = bend.min(axis=1)
+    w = max(width, 1.0)
+    pairs, rows = [], []
+    for i in range(na):
+        for j in range(i + 1, na):
+            (_, pa, ta), (_, pb, tb) = arms[i], arms[j]
+            mean = ta - tb
+            nm = float(np.linalg.norm(mean))
+            off = _offset(pa, mean / nm, pb) / w if nm > 1e-9 else 5.0
+            col = 0.0 if colours is None else float(np.linalg.norm(colours[i] - colours[j]))
+            b = float(bend[i, j])
+            pairs.append((i, j))
+            rows.append(
+                [b, off, float(np.linalg.norm(pa - pb)) / w, col, na, b - best[i], b - best[j], w]
+            )
+    return pairs, np.array(rows, float)
+
+
+def design(x: np.ndarray) -> np.ndarray:
+    """The model's inputs (m, 11) from features (m, len(FEATURES)): a constant, the bend and its
+    square, offset and gap (capped at 5 and 10 widths), colour in units of 30 (capped at 80) and
+    whether it passes 30, the arm count (capped at 8), both excesses and their product."""
+    bend, off, gap, col, na, ei, ej, _ = x.T
+    return np.column_stack(
+        [
+            np.ones(len(x)),
+            bend,
+            bend**2,
+            np.minimum(off, 5.0),
+            np.minimum(gap, 10.0),
+            np.minimum(col, 80.0) / COLOUR_SCALE,
+            col > COLOUR_SCALE,
+            np.minimum(na, 8.0),
+            ei,
+            ej,
+            ei * ej,
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class PairModel:
+    """Logistic weights over :func:`design` and where they came from."""
+
+    weights: tuple[float, ...]
+    meta: dict
+
+    def prob(self, x: np.ndarray) -> np.ndarray:
+        """P(one cable) (m,) for features (m, len(FEATURES))."""
+        if not len(x):
+            return np.zeros(0)
+        return 1.0 / (1.0 + np.exp(-(design(x) @ np.asarray(self.weights))))
+
+    def save(self, path: str | Path) -> None:
+        """Write as JSON (weights, feature names, ``meta``)."""
+        Path(path).write_text(
+            json.dumps(
+                {"features": list(FEATURES), "weights": list(self.weights), "meta": self.meta},
+                indent=1,
+            )
+            + "\n"
+        )
+
+
+def fit_pair_model(x: np.ndarray, y: np.ndarray, l2: float = 1e-3, meta: dict | None = None):
+    """Fit the logistic model (mean log-loss plus ``l2`` times the squared weights, the constant
+    free) to features (m, len(FEATURES)) and labels (m,) 1 = one cable.
+
+    Raises:
+        ValueError: no samples, or only one class.
+    """
+    from scipy.optimize import minimize
+
+    y = np.asarray(y, float)
+    if not len(y) or y.min() == y.max():
+        raise ValueError("pairing: need arm pairs of both kinds (one cable and two) to fit")
+    a = design(np.asarray(x, float))
+    reg = np.r_[0.0, np.ones(a.shape[1] - 1)]
+
+    def loss(w: np.ndarray) -> tuple[float, np.ndarray]:
+        p = 1.0 / (1.0 + np.exp(-(a @ w)))
+        eps = 1e-9
+        f = -np.mean(y * np.log(p + eps) + (1 - y) * np.log(1 - p + eps)) + l2 * (reg * w) @ w
+        return float(f), a.T @ (p - y) / len(y) + 2 * l2 * reg * w
+
+    res = minimize(loss, np.zeros(a.shape[1]), jac=True, method="L-BFGS-B")
+    return PairModel(tuple(float(v) for v in res.x), dict(meta or {}, l2=l2, n_pairs=len(y)))
+
+
+@lru_cache(maxsize=8)
+def load_pair_model(path: str | Path = DEFAULT_PAIR_MODEL) -> PairModel:
+    """A model written by :meth:`PairModel.save`.
+
+    Raises:
+        SpecError: missing, unreadable, or made for other features.
+    """
+    from cablesort.errors import SpecError
+
+    p = Path(path)
+    try:
+        d = json.loads(p.read_text())
+    except (OSError, ValueError) as e:
+        raise SpecError("pair_model", f"cannot read {p}: {e}") from None
+    if d.get("features") != list(FEATURES) or len(d.get("weights", ())) != 11:
+        raise SpecError("pair_model", f"{p} is not a pairing model for features {FEATURES}")
+    return PairModel(tuple(float(v) for v in d["weights"]), d.get("meta", {}))
+
+
+def samples_from_dataset(
+    data: str | Path, limit: int | None = None, lightness_weight: float = 2.0
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Arm-pair samples (:func:`cablesort.structure.split.junction_pair_samples`) of every image
+    of a COCO dataset folder, with the image's colour as ``+geo`` sees it.
+
+    Returns:
+        Features (m, len(FEATURES)), labels (m,), and a record (folder, images, image ids).
+
+    Raises:
+        SpecError: no images, an unreadable image, or a cablesort dataset with validation or
+            benchmark seeds (9000 and up): fit on the training range only.
+    """
+    import cv2
+
+    from cablesort.dataset.reader import load_coco_dir
+    from cablesort.errors import SpecError
+    from cablesort.io import read_rgb
+    from cablesort.perception.instance import instances_from_coco
+    from cablesort.structure.split import junction_pair_samples
+
+    items = load_coco_dir(data)[:limit]
+    if not items:
+        raise SpecError("--data", f"no images in {data}")
+    ids = [int(i) for *_, i in items]
+    if (Path(data) / "scenes.json").is_file() and max(ids) >= 9000:
+        raise SpecError(
+            "--data", f"{data} holds seeds from 9000 up (validation, benchmarks): fit on 1000-8999"
+        )
+    xs, ys = [], []
+    weight = np.array([lightness_weight, 1.0, 1.0], np.float32)
+    for path, anns, _ in items:
+        masks = [i.mask for i in instances_from_coco(anns)]
+        if not masks:
+            continue
+        rgb = read_rgb(path)
+        colour = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB).astype(np.float32) / weight
+        x, y = junction_pair_samples(masks, colour)
+        xs.append(x)
+        ys.append(y)
+    x = np.concatenate(xs) if xs else np.zeros((0, len(FEATURES)))
+    y = np.concatenate(ys) if ys else np.zeros(0)
+    return x, y, {"data": Path(data).name, "images": len(items), "ids": [min(ids), max(ids)]}

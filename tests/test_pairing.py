@@ -1,0 +1,103 @@
+"""The learned junction pairing: samples from true masks, the fit, the model file, the command."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from cablesort.errors import SpecError
+from cablesort.structure.pairing import (
+    DEFAULT_PAIR_MODEL,
+    FEATURES,
+    fit_pair_model,
+    load_pair_model,
+    pair_features,
+)
+from cablesort.structure.split import junction_pair_samples
+
+
+def _line(p0, p1, shape=(240, 320)) -> np.ndarray:
+    m = np.zeros(shape, np.uint8)
+    cv2.line(m, p0, p1, 1, 9)
+    return m > 0
+
+
+def test_an_x_gives_six_arm_pairs_of_which_the_two_straight_ones_are_one_cable():
+    a = _line((20, 40), (300, 200))
+    b = _line((20, 200), (300, 40)) & ~a  # under a
+    x, y = junction_pair_samples([a, b], None)
+    assert x.shape == (6, len(FEATURES)) and y.sum() == 2
+    bend = x[:, FEATURES.index("bend")]
+    assert set(np.flatnonzero(y)) == set(np.argsort(bend)[:2])  # the straight-on pairs
+    assert (x[:, FEATURES.index("colour")] == 0).all() and (x[:, FEATURES.index("arms")] == 4).all()
+
+
+def test_pair_features_of_two_opposite_arms():
+    arms = [
+        (1, np.array([0.0, 0.0]), np.array([-1.0, 0.0])),
+        (2, np.array([9.0, 0.0]), np.array([1.0, 0.0])),
+    ]
+    pairs, x = pair_features(arms, [np.zeros(3), np.array([30.0, 40.0, 0.0])], 9.0)
+    assert pairs == [(0, 1)]
+    assert x[0, 0] == pytest.approx(0.0) and x[0, 2] == pytest.approx(1.0) and x[0, 3] == 50.0
+
+
+def test_the_fit_separates_what_it_can_and_the_model_file_round_trips(tmp_path):
+    rng = np.random.default_rng(3)
+    x = np.zeros((400, len(FEATURES)))
+    x[:, 0] = rng.uniform(0, np.pi, 400)  # bend
+    y = (x[:, 0] < 0.6).astype(float)  # one cable: nearly straight on
+    model = fit_pair_model(x, y, meta={"sets": ["toy"]})
+    assert ((model.prob(x) > 0.5) == (y > 0.5)).mean() > 0.97
+    model.save(tmp_path / "m.json")
+    again = load_pair_model(tmp_path / "m.json")
+    assert again.weights == model.weights and again.meta["sets"] == ["toy"]
+    with pytest.raises(ValueError, match="both kinds"):
+        fit_pair_model(x, np.ones(400))
+    (tmp_path / "bad.json").write_text(json.dumps({"features": ["bend"], "weights": [1.0]}))
+    with pytest.raises(SpecError, match="^pair_model: .*bad.json is not a pairing model"):
+        load_pair_model(tmp_path / "bad.json")
+
+
+def test_the_shipped_model_was_fit_on_training_seeds_only():
+    model = load_pair_model(DEFAULT_PAIR_MODEL)
+    ranges = [s["ids"] for s in model.meta["sets"]]
+    assert ranges and all(1000 <= lo <= hi < 9000 for lo, hi in ranges)
+    f = {k: i for i, k in enumerate(FEATURES)}
+    rows = np.zeros((3, len(FEATURES)))
+    rows[:, f["arms"]] = 4
+    rows[1, f["colour"]] = 60.0  # straight on, but another colour
+    rows[2, [f["bend"], f["excess_i"], f["excess_j"]]] = np.deg2rad(80)  # each arm has a
+    rows[2, [f["offset"], f["gap"]]] = 1.0, 2.0  # straight partner, the starts off one line
+    p_straight, p_colour, p_bent = model.prob(rows)
+    assert p_straight > 0.5 > p_colour and p_bent < p_straight
+
+
+def test_the_command_fits_a_folder_and_refuses_validation_seeds(tmp_path, capsys):
+    from cablesort.cli import main
+    from cablesort.dataset.coco import encode_mask
+
+    a = _line((20, 40), (300, 200))
+    b = _line((20, 200), (300, 40)) & ~a
+    rgb = np.full((240, 320, 3), 80, np.uint8)
+    rgb[a], rgb[b] = (200, 30, 30), (30, 30, 200)
+    for name, seed in (("train", 1000), ("val", 9000)):
+        d = tmp_path / name
+        (d / "images").mkdir(parents=True)
+        cv2.imwrite(str(d / "images" / f"{seed}.png"), rgb[..., ::-1])
+        im = {"id": seed, "file_name": f"images/{seed}.png", "height": 240, "width": 320}
+        anns = [
+            {"id": k, "image_id": seed, "category_id": 1, "segmentation": encode_mask(m)}
+            for k, m in enumerate((a, b))
+        ]
+        (d / "annotations.json").write_text(json.dumps({"images": [im], "annotations": anns}))
+        (d / "scenes.json").write_text("{}")
+    out = tmp_path / "pairing.json"
+    assert main(["pairing", "--data", str(tmp_path / "train"), "--out", str(out)]) == 0
+    assert "6 arm pairs (2 one cable)" in capsys.readouterr().out
+    assert load_pair_model(out).meta["sets"][0]["ids"] == [1000, 1000]
+    assert main(["pairing", "--data", str(tmp_path / "val"), "--out", str(out)]) == 2
+    assert "seeds from 9000 up" in capsys.readouterr().err
