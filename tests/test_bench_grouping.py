@@ -58,4 +58,6 @@ def test_two_crossing_cables_give_two_chains_and_a_bad_image_is_listed(tmp_path)
         )
     written = json.loads((tmp_path / "out" / "grouping.summary.json").read_text())
     assert written["inst_miou"] == s["inst_miou"] and written["colour"] is False
-    assert "false joins 0" in format_grouping(s)
+    assert "false joins 0" in format_grouping(s) and "geometry alone" in format_grouping(s)
+    s = bench_grouping(tmp_path, tmp_path / "out", pair_model="rule")
+    assert s["n_chains"] == 2 and "hand rule with colour" in format_grouping(s)

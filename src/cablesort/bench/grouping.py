@@ -5,8 +5,10 @@ skeleton is cut at its junctions and the arms are paired by straight continuatio
 *chains*, one per cable as geometry sees it
 (:func:`cablesort.structure.continuation.geometric_chains`). This bench feeds that step the
 best foreground there is, the union of a dataset's true instance masks, with the image's colour
-(as ``+geo`` gives it; ``colour=False``: geometry alone), and scores the chains as instances
-against the truth, so the continuation is measured apart from any network:
+as ``+geo`` gives it (arms pair by the learned test, :mod:`cablesort.structure.pairing`; or a
+model file of your own, or ``"rule"``: the hand rule with its colour check; ``colour=False``:
+the hand rule on geometry alone), and scores the chains as instances against the truth, so the
+continuation is measured apart from any network:
 
 - ``inst_miou``, ``f1``, ``precision``, ``recall``: the Table II metrics
   (:mod:`cablesort.perception.metrics`) of the chains of at least ``min_area`` px (what an
@@ -59,6 +61,7 @@ def bench_grouping(
     limit: int | None = None,
     min_area: int = 800,
     colour: bool = True,
+    pair_model: str = "default",
 ) -> dict[str, Any]:
     """Score the geometric chains of each image's true foreground; writes
     ``DIR/grouping.summary.json`` and returns it.
@@ -68,8 +71,10 @@ def bench_grouping(
         out: Output folder.
         limit: Score only the first this many images.
         min_area: Chains smaller than this (px) are not counted as instances.
-        colour: Give the chains the image's colour (arms pair only where colours agree);
-            False: geometry alone (the images are then not read).
+        colour: Give the chains the image's colour; False: the hand rule on geometry alone
+            (the images are then not read).
+        pair_model: With colour, the pairing: ``"default"`` (the shipped model), a model file
+            (``cablesort pairing``), or ``"rule"`` (the hand rule with its colour check).
 
     Raises:
         SpecError: no images in ``data``.
@@ -79,12 +84,13 @@ def bench_grouping(
     from cablesort.perception.instance import instances_from_coco
     from cablesort.perception.metrics import aggregate, score_image
     from cablesort.structure.continuation import ContinuationCfg, geometric_chains
+    from cablesort.structure.split import SplitCfg
 
     items = load_coco_dir(data)[:limit]
     if not items:
         raise SpecError("--data", f"no images in {data}")
     root = ensure_writable_dir(out)
-    cfg = ContinuationCfg()
+    cfg = ContinuationCfg(split=SplitCfg(pair_model=None if pair_model == "rule" else pair_model))
     scores, failed, times = [], [], []
     joins = frags = n_chains = 0
     for path, anns, _ in items:
@@ -118,6 +124,7 @@ def bench_grouping(
         "ms_per_image": 1000.0 * float(np.mean(times)) if times else 0.0,
         "min_area": min_area,
         "colour": colour,
+        "pair_model": pair_model if colour else None,
         "failed": failed,
         "hardware": hardware(),
         "environment": environment(),
@@ -126,11 +133,18 @@ def bench_grouping(
     return summary
 
 
+def _pairing(summary: dict[str, Any]) -> str:
+    """How the arms were paired, in words."""
+    if not summary["colour"]:
+        return "hand rule, geometry alone"
+    m = summary.get("pair_model")
+    return "hand rule with colour" if m == "rule" else f"learned pairing: {m}"
+
+
 def format_grouping(summary: dict[str, Any]) -> str:
     """The summary as a few lines of text."""
     lines = [
-        f"geometric chains of the true masks{'' if summary['colour'] else ', geometry alone'} "
-        f"({summary['n_images']} images, "
+        f"geometric chains of the true masks ({_pairing(summary)}; {summary['n_images']} images, "
         f"{summary['n_cables']} cables, {summary['n_chains']} chains):",
         f"  InstmIoU {summary['inst_miou']:.3f}  F1 {summary['f1']:.3f}  "
         f"(precision {summary['precision']:.3f}, recall {summary['recall']:.3f})",

@@ -102,7 +102,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     gr.add_argument(
         "--geometry-only",
         action="store_true",
-        help="pair arms by geometry alone (default: colours must agree too, as in +geo)",
+        help="pair arms by the hand rule on geometry alone (default: with the image, as +geo)",
+    )
+    gr.add_argument(
+        "--pair-model",
+        default="default",
+        help="with the image: the shipped learned pairing (default), a model file of yours "
+        "(cablesort pairing), or 'rule' (the hand rule with its colour check)",
     )
     add_out(gr, "out/bench")
     gr.set_defaults(func=_grouping)
@@ -288,7 +294,9 @@ def _structure(a: argparse.Namespace) -> None:
 def _grouping(a: argparse.Namespace) -> None:
     from cablesort.bench.grouping import bench_grouping, format_grouping
 
-    summary = bench_grouping(a.data, a.out, limit=a.limit, colour=not a.geometry_only)
+    summary = bench_grouping(
+        a.data, a.out, limit=a.limit, colour=not a.geometry_only, pair_model=a.pair_model
+    )
     print(format_grouping(summary))
     print(f"-> {a.out}/grouping.summary.json")
 

@@ -22,7 +22,8 @@ def run(a: argparse.Namespace) -> None:
 
     from cablesort import __version__
     from cablesort.errors import CableSortError
-    from cablesort.structure.pairing import fit_pair_model, samples_from_dataset
+    from cablesort.structure.pairing import fit_pair_model
+    from cablesort.structure.pairing_fit import samples_from_dataset
 
     xs, ys, sets = [], [], []
     for d in a.data:

@@ -5,8 +5,8 @@ rule pairs the straightest arms within 50° whose starts lie on one line and, gi
 whose colours agree. Here a logistic model gives each pair of arms a probability of being one
 cable from eight numbers the rule looks at too, and the arms pair greedily, most probable first,
 while it exceeds one half. It is fit on the true masks of the training range
-(:func:`pair_samples`, ``cablesort pairing``): a junction's arms carry the label of the true cable
-their skeleton lies on.
+(:func:`cablesort.structure.pairing_fit.samples_from_dataset`, ``cablesort pairing``): a
+junction's arms carry the label of the true cable their skeleton lies on.
 
 Features of a pair of arms i, j (outward unit tangents t, starts p, px; width w of the mask):
 ``bend`` (rad, 0 = straight on), ``offset`` (distance of p_j from the line through p_i along the
@@ -33,7 +33,6 @@ __all__ = [
     "design",
     "fit_pair_model",
     "load_pair_model",
-    "samples_from_dataset",
 ]
 
 FEATURES = ("bend", "offset", "gap", "colour", "arms", "excess_i", "excess_j", "width")
@@ -173,48 +172,3 @@ def load_pair_model(path: str | Path = DEFAULT_PAIR_MODEL) -> PairModel:
     if d.get("features") != list(FEATURES) or len(d.get("weights", ())) != 11:
         raise SpecError("pair_model", f"{p} is not a pairing model for features {FEATURES}")
     return PairModel(tuple(float(v) for v in d["weights"]), d.get("meta", {}))
-
-
-def samples_from_dataset(
-    data: str | Path, limit: int | None = None, lightness_weight: float = 2.0
-) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Arm-pair samples (:func:`cablesort.structure.split.junction_pair_samples`) of every image
-    of a COCO dataset folder, with the image's colour as ``+geo`` sees it.
-
-    Returns:
-        Features (m, len(FEATURES)), labels (m,), and a record (folder, images, image ids).
-
-    Raises:
-        SpecError: no images, an unreadable image, or a cablesort dataset with validation or
-            benchmark seeds (9000 and up): fit on the training range only.
-    """
-    import cv2
-
-    from cablesort.dataset.reader import load_coco_dir
-    from cablesort.errors import SpecError
-    from cablesort.io import read_rgb
-    from cablesort.perception.instance import instances_from_coco
-    from cablesort.structure.split import junction_pair_samples
-
-    items = load_coco_dir(data)[:limit]
-    if not items:
-        raise SpecError("--data", f"no images in {data}")
-    ids = [int(i) for *_, i in items]
-    if (Path(data) / "scenes.json").is_file() and max(ids) >= 9000:
-        raise SpecError(
-            "--data", f"{data} holds seeds from 9000 up (validation, benchmarks): fit on 1000-8999"
-        )
-    xs, ys = [], []
-    weight = np.array([lightness_weight, 1.0, 1.0], np.float32)
-    for path, anns, _ in items:
-        masks = [i.mask for i in instances_from_coco(anns)]
-        if not masks:
-            continue
-        rgb = read_rgb(path)
-        colour = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB).astype(np.float32) / weight
-        x, y = junction_pair_samples(masks, colour)
-        xs.append(x)
-        ys.append(y)
-    x = np.concatenate(xs) if xs else np.zeros((0, len(FEATURES)))
-    y = np.concatenate(ys) if ys else np.zeros(0)
-    return x, y, {"data": Path(data).name, "images": len(items), "ids": [min(ids), max(ids)]}
