@@ -25,7 +25,13 @@ import numpy as np
 from cablesort.structure.centerline import half_thickness
 from cablesort.structure.split import SplitCfg, split_at_junctions
 
-__all__ = ["ContinuationCfg", "absorb_slivers", "geometric_chains", "merge_along_chains"]
+__all__ = [
+    "ContinuationCfg",
+    "absorb_slivers",
+    "chain_colour",
+    "geometric_chains",
+    "merge_along_chains",
+]
 
 
 @dataclass(frozen=True)
@@ -84,6 +90,13 @@ class ContinuationCfg:
     chain_split: bool = False
 
 
+def chain_colour(rgb: np.ndarray, lightness_weight: float) -> np.ndarray:
+    """(H, W, 3) float32 colour of an (H, W, 3) uint8 RGB image as the chains compare it:
+    OpenCV's 8-bit CIELAB with lightness divided by ``lightness_weight``."""
+    lab = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2LAB)
+    return lab / np.array([lightness_weight, 1.0, 1.0], np.float32)
+
+
 def geometric_chains(
     masks: list[np.ndarray], cfg: ContinuationCfg | None = None, rgb: np.ndarray | None = None
 ) -> list[np.ndarray]:
@@ -104,8 +117,7 @@ def geometric_chains(
         rows, cols = np.flatnonzero(union.any(axis=1)), np.flatnonzero(union.any(axis=0))
         box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
         colour = np.empty(rgb.shape, np.float32)  # read only on the masks, inside the box
-        lab_box = cv2.cvtColor(np.ascontiguousarray(rgb[box]), cv2.COLOR_RGB2LAB)
-        colour[box] = lab_box / np.array([cfg.lightness_weight, 1.0, 1.0], np.float32)
+        colour[box] = chain_colour(rgb[box], cfg.lightness_weight)
     for k in range(1, n):
         piece = lab == k
         if piece.sum() < cfg.min_area:

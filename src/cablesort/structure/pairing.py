@@ -33,6 +33,7 @@ __all__ = [
     "design",
     "fit_pair_model",
     "load_pair_model",
+    "line_offset",
 ]
 
 FEATURES = ("bend", "offset", "gap", "colour", "arms", "excess_i", "excess_j", "width")
@@ -40,7 +41,8 @@ DEFAULT_PAIR_MODEL = Path(__file__).resolve().parents[1] / "models" / "pairing.j
 COLOUR_SCALE = 30.0  # the chain merge's colour threshold: the colour feature in its units
 
 
-def _offset(pa: np.ndarray, ta: np.ndarray, pb: np.ndarray) -> float:
+def line_offset(pa: np.ndarray, ta: np.ndarray, pb: np.ndarray) -> float:
+    """Distance of point ``pb`` from the line through ``pa`` along unit ``ta``, px."""
     d = pb - pa
     return float(abs(d[0] * ta[1] - d[1] * ta[0]))
 
@@ -74,7 +76,7 @@ def pair_features(
             (_, pa, ta), (_, pb, tb) = arms[i], arms[j]
             mean = ta - tb
             nm = float(np.linalg.norm(mean))
-            off = _offset(pa, mean / nm, pb) / w if nm > 1e-9 else 5.0
+            off = line_offset(pa, mean / nm, pb) / w if nm > 1e-9 else 5.0
             col = 0.0 if colours is None else float(np.linalg.norm(colours[i] - colours[j]))
             b = float(bend[i, j])
             pairs.append((i, j))

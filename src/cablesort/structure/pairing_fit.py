@@ -25,12 +25,11 @@ def samples_from_dataset(
         SpecError: no images, an unreadable image, or a cablesort dataset with validation or
             benchmark seeds (9000 and up): fit on the training range only.
     """
-    import cv2
-
     from cablesort.dataset.reader import load_coco_dir
     from cablesort.errors import SpecError
     from cablesort.io import read_rgb
     from cablesort.perception.instance import instances_from_coco
+    from cablesort.structure.continuation import chain_colour
     from cablesort.structure.split import junction_pair_samples
 
     items = load_coco_dir(data)[:limit]
@@ -42,13 +41,12 @@ def samples_from_dataset(
             "--data", f"{data} holds seeds from 9000 up (validation, benchmarks): fit on 1000-8999"
         )
     xs, ys = [], []
-    weight = np.array([lightness_weight, 1.0, 1.0], np.float32)
     for path, anns, _ in items:
         masks = [i.mask for i in instances_from_coco(anns)]
         if not masks:
             continue
         rgb = read_rgb(path)
-        colour = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB).astype(np.float32) / weight
+        colour = chain_colour(rgb, lightness_weight)
         x, y = junction_pair_samples(masks, colour)
         xs.append(x)
         ys.append(y)

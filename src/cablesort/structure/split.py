@@ -32,6 +32,13 @@ from cablesort.structure.centerline import (
     skeleton_junctions,
     skeleton_width,
 )
+from cablesort.structure.pairing import (
+    DEFAULT_PAIR_MODEL,
+    FEATURES,
+    line_offset,
+    load_pair_model,
+    pair_features,
+)
 
 if TYPE_CHECKING:
     from scipy.cluster.hierarchy import DisjointSet
@@ -138,12 +145,6 @@ def _arms(
     return out
 
 
-def _offset(pa: np.ndarray, ta: np.ndarray, pb: np.ndarray) -> float:
-    """Distance of point ``pb`` from the line through ``pa`` along unit ``ta``, px."""
-    d = pb - pa
-    return float(abs(d[0] * ta[1] - d[1] * ta[0]))
-
-
 def split_at_junctions(
     mask: np.ndarray,
     cfg: SplitCfg | None = None,
@@ -246,8 +247,6 @@ def junction_pair_samples(
     Returns:
         Features (m, len(pairing.FEATURES)) and labels (m,) 1 = one cable.
     """
-    from cablesort.structure.pairing import FEATURES, pair_features
-
     cfg = cfg or SplitCfg()
     xs, ys = [np.zeros((0, len(FEATURES)))], [np.zeros(0)]
     if not masks:
@@ -330,12 +329,12 @@ def _pair_arms(
             arms = long_arms
         region_arms[g] = arms
         free = set(range(len(arms)))
-        if model is not None and not bend:  # the learned test, most probable pair first
-            from cablesort.structure.pairing import pair_features
-
+        ac = None
+        if colour is not None and not bend and (model is not None or cfg.max_colour_dist > 0):
             if members is None:
                 members = _members(branches)
             ac = [_arm_colour(members, a, colour, 2 * reach) for a in arms]
+        if model is not None and not bend:  # the learned test, most probable pair first
             idx, x = pair_features(arms, ac, width)
             prob = model.prob(x)
             for k in np.argsort(-prob, kind="stable"):
@@ -353,10 +352,7 @@ def _pair_arms(
             for i in range(len(arms))
             for j in range(i + 1, len(arms))
         )
-        if colour is not None and cfg.max_colour_dist > 0 and not bend:
-            if members is None:
-                members = _members(branches)
-            ac = [_arm_colour(members, a, colour, 2 * reach) for a in arms]
+        if ac is not None:  # the rule's colour test
             pairs = [
                 p for p in pairs if float(np.linalg.norm(ac[p[1]] - ac[p[2]])) < cfg.max_colour_dist
             ]
@@ -368,7 +364,7 @@ def _pair_arms(
             # direction (a bend keeps them on it; two side-by-side cables are off it)
             mean = ta - tb
             nm = float(np.linalg.norm(mean))
-            if not bend and (nm < 1e-9 or _offset(pa, mean / nm, pb) > radius):
+            if not bend and (nm < 1e-9 or line_offset(pa, mean / nm, pb) > radius):
                 continue
             if i in free and j in free:
                 free -= {i, j}
@@ -384,8 +380,6 @@ def _model(cfg: SplitCfg):
     """The pairing model ``cfg.pair_model`` names (None: the hand rule)."""
     if not cfg.pair_model:
         return None
-    from cablesort.structure.pairing import DEFAULT_PAIR_MODEL, load_pair_model
-
     return load_pair_model(DEFAULT_PAIR_MODEL if cfg.pair_model == "default" else cfg.pair_model)
 
 
