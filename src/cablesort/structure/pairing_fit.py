@@ -13,10 +13,11 @@ __all__ = ["samples_from_dataset"]
 
 
 def samples_from_dataset(
-    data: str | Path, limit: int | None = None, lightness_weight: float = 2.0
+    data: str | Path, limit: int | None = None, lightness_weight: float | None = None
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Arm-pair samples (:func:`cablesort.structure.split.junction_pair_samples`) of every image
-    of a COCO dataset folder, with the image's colour as ``+geo`` sees it.
+    of a COCO dataset folder, with the image's colour as ``+geo`` sees it (lightness divided by
+    ``lightness_weight``; None: ``ContinuationCfg``'s, as the chains use it).
 
     Returns:
         Features (m, len(FEATURES)), labels (m,), and a record (folder, images, image ids).
@@ -29,7 +30,7 @@ def samples_from_dataset(
     from cablesort.errors import SpecError
     from cablesort.io import read_rgb
     from cablesort.perception.instance import instances_from_coco
-    from cablesort.structure.continuation import chain_colour
+    from cablesort.structure.continuation import ContinuationCfg, chain_colour
     from cablesort.structure.split import junction_pair_samples
 
     items = load_coco_dir(data)[:limit]
@@ -40,6 +41,8 @@ def samples_from_dataset(
         raise SpecError(
             "--data", f"{data} holds seeds from 9000 up (validation, benchmarks): fit on 1000-8999"
         )
+    if lightness_weight is None:
+        lightness_weight = ContinuationCfg().lightness_weight
     xs, ys = [], []
     for path, anns, _ in items:
         masks = [i.mask for i in instances_from_coco(anns)]

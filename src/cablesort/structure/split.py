@@ -270,7 +270,7 @@ def junction_pair_samples(
             label[b] = np.bincount(v).argmax() if v.size else 0
         col = None if colour is None else colour[r0:r1, c0:c1]
         regions, n_regions = _label8(inside)
-        reach = max(6.0, 1.5 * width)
+        reach = _arm_reach(width)
         for r in range(1, n_regions + 1):
             arms = [a for a in _arms(branches, regions == r, reach) if not spur[a[0]]]
             ac = None if col is None else [_arm_colour(members, a, col, 2 * reach) for a in arms]
@@ -320,8 +320,8 @@ def _pair_arms(
     open_arms: list[tuple[int, tuple[int, np.ndarray, np.ndarray]]] = []  # (region, arm)
     members = None  # each branch's pixels, for the colour test
     model = _model(cfg) if colour is not None else None
+    reach = _arm_reach(width)
     for g in range(1, n_regions + 1):
-        reach = max(6.0, 1.5 * width)
         arms = _arms(branches, regions == g, reach)
         long_arms = [a for a in arms if not spur[a[0]]]
         bend = len(long_arms) == 2 < len(arms)  # spurs aside, one cable bending here
@@ -374,6 +374,11 @@ def _pair_arms(
     if cfg.join_loops:
         _join_loops(chains, bridges, region_arms, open_arms, tips, n)
     return np.array([chains[b] for b in range(n + 1)]), bridges
+
+
+def _arm_reach(width: float) -> float:
+    """Length of arm over which its direction is measured, px (its colour: twice as far)."""
+    return max(6.0, 1.5 * width)
 
 
 def _model(cfg: SplitCfg):
