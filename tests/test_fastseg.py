@@ -644,3 +644,35 @@ def test_a_crossing_patch_with_an_embedding_of_its_own_joins_a_cable():
     assert union[(a | b) > 0].all() and not union[speck > 0].any()
     off = instances_from_outputs(fg, emb, replace(cfg, small_join=False))
     assert len(off) == 2 and not np.logical_or.reduce([i.mask for i in off])[118:123, 158:163].any()
+
+
+def test_a_mono_model_sees_luma_only_in_training_and_at_inference(tiny_data, tmp_path, samples):
+    """``train --mono``: every training image reaches the network grey, the checkpoint says
+    so, and at inference a colour image and its greyscale twin give the same outputs."""
+    from cablesort.cli import main
+    from cablesort.dataset.reader import load_training_dir
+    from cablesort.perception.fastseg import to_mono
+    from cablesort.perception.fastseg_train import fastseg_batch
+
+    rgb = samples[5].rgb
+    grey = to_mono(rgb)
+    assert grey.shape == rgb.shape and grey.dtype == np.uint8
+    assert (grey[..., 0] == grey[..., 1]).all() and (grey[..., 1] == grey[..., 2]).all()
+    assert np.array_equal(to_mono(grey), grey)  # luma of a grey image is itself
+    items = load_training_dir(tiny_data / "ds")
+    for mono in (False, True):
+        x, _, _ = fastseg_batch(items[:1], FastSegCfg(mono=mono), np.random.default_rng(1), 320)
+        spread = float((x[0] - x[0].mean(dim=0, keepdim=True)).abs().max())
+        assert (spread < 1e-5) == mono  # the channels agree exactly when, and only when, mono
+    base = FastSegCfg(width=160, channels=(8, 16, 24))
+    train_fastseg(tiny_data / "ds", tmp_path / "a", TrainCfg(steps=1, batch=1), base, False)
+    args = ["train", "--data", str(tiny_data / "ds"), "--steps", "1", "--batch", "1"]
+    init = ["--init", str(tmp_path / "a" / "best.pt")]
+    assert main([*args, "--out", str(tmp_path / "m"), *init, "--mono"]) == 0
+    seg = FastSeg.from_checkpoint(tmp_path / "m" / "best.pt")
+    assert seg.cfg.mono and not FastSeg.from_checkpoint(tmp_path / "a" / "best.pt").cfg.mono
+    fg_c, emb_c = seg.raw(rgb)
+    fg_g, emb_g = seg.raw(grey)
+    assert np.array_equal(fg_c, fg_g) and np.array_equal(emb_c, emb_g)
+    fg_plain, _ = FastSeg(seg.net, replace(seg.cfg, mono=False), seg.meta).raw(rgb)
+    assert not np.array_equal(fg_plain, fg_c)  # the colour reaches a model that is not mono

@@ -91,6 +91,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "default 0, or --init's)",
     )
     p.add_argument(
+        "--mono",
+        action="store_true",
+        help="fastseg: a model for monochrome cameras: the network sees every image's luma only, "
+        "in training and at inference (recorded in the checkpoint)",
+    )
+    p.add_argument(
         "--fg-loss",
         default="dice",
         choices=["dice", "lovasz"],
@@ -119,14 +125,14 @@ def _run_yolo(a: argparse.Namespace) -> None:
 
 
 def _model_cfg(a: argparse.Namespace):
-    """The architecture: --init's, changed by --deep-channels / --refine (fastseg)."""
+    """The architecture: --init's, changed by --deep-channels / --refine / --mono (fastseg)."""
     from cablesort.perception.trainers import init_arch
 
     model_cfg = None if a.init is None else init_arch(a.model, a.init)
-    if a.deep_channels is None and a.refine is None:
+    if a.deep_channels is None and a.refine is None and not a.mono:
         return model_cfg
     if a.model != "fastseg":
-        raise CableSortError("--deep-channels, --refine: fastseg only")
+        raise CableSortError("--deep-channels, --refine, --mono: fastseg only")
     if (a.refine or 0) < 0 or any(c < 4 or c % 4 for c in a.deep_channels or ()):
         raise CableSortError("--refine >= 0; --deep-channels: multiples of 4 (GroupNorm)")
     from dataclasses import replace
@@ -138,6 +144,7 @@ def _model_cfg(a: argparse.Namespace):
         base,
         deep_channels=base.deep_channels if a.deep_channels is None else tuple(a.deep_channels),
         refine=base.refine if a.refine is None else a.refine,
+        mono=base.mono or a.mono,
     )
 
 

@@ -85,6 +85,9 @@ class FastSegCfg:
             edge join it, and instances on one straight-through chain of the foreground's
             skeleton whose colours agree merge (:func:`cablesort.perception.segmenter.
             merge_fragments`; what ``fastseg+geo`` adds to a checkpoint without it).
+        mono: The network sees the image's luma only (a model for monochrome cameras): every
+            input, in training and at inference, is turned to grey (:func:`to_mono`) before
+            it; the post-steps still see the image as given.
     """
 
     width: int = 640
@@ -105,6 +108,7 @@ class FastSegCfg:
     split_rejoin: float = 0.0
     small_join: bool = True
     geo_merge: bool = False
+    mono: bool = False
     post: PostFilterCfg = field(default_factory=lambda: PostFilterCfg(min_score=0.5, min_area=60))
 
 
@@ -243,6 +247,14 @@ def net_size(h: int, w: int, width: int) -> tuple[int, int]:
     return nh, nw
 
 
+def to_mono(rgb: np.ndarray) -> np.ndarray:
+    """(H, W, 3) RGB → the same shape and dtype with every channel its luma (OpenCV's
+    ITU-R BT.601 weights), as a monochrome camera would give it."""
+    import cv2
+
+    return cv2.cvtColor(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), cv2.COLOR_GRAY2RGB)
+
+
 def to_tensor(rgb: np.ndarray, size: tuple[int, int]) -> torch.Tensor:
     """(H, W, 3) uint8 → (1, 3, h, w) float, resized and normalised."""
     import cv2
@@ -341,6 +353,8 @@ class FastSeg:
 
         h, w = rgb.shape[:2]
         w0 = self.net.full[0].weight
+        if self.cfg.mono:
+            rgb = to_mono(rgb)
         x = to_tensor(rgb, net_size(h, w, self.cfg.width)).to(w0.device)
         if w0.is_contiguous(memory_format=torch.channels_last):
             x = x.contiguous(memory_format=torch.channels_last)

@@ -21,6 +21,7 @@ from cablesort.perception.fastseg import (
     FastSegNet,
     discriminative_loss,
     net_size,
+    to_mono,
     to_tensor,
 )
 from cablesort.perception.train import TrainCfg, train_model
@@ -54,6 +55,8 @@ def fastseg_batch(
         rgb = read_rgb(path)
         lab = coco_labels(anns, rgb.shape[:2])
         rgb, lab = augment(rgb, lab, rng, photo, grey, defocus)
+        if cfg.mono:
+            rgb = to_mono(rgb)
         size = net_size(*rgb.shape[:2], cfg.width)
         if size != rgb.shape[:2]:
             rgb = cv2.resize(rgb, (size[1], size[0]), interpolation=cv2.INTER_AREA)
