@@ -676,3 +676,43 @@ def test_a_mono_model_sees_luma_only_in_training_and_at_inference(tiny_data, tmp
     assert np.array_equal(fg_c, fg_g) and np.array_equal(emb_c, emb_g)
     fg_plain, _ = FastSeg(seg.net, replace(seg.cfg, mono=False), seg.meta).raw(rgb)
     assert not np.array_equal(fg_plain, fg_c)  # the colour reaches a model that is not mono
+
+
+def test_the_default_fastseg_hands_grey_images_to_its_mono_twin(samples, tmp_path, monkeypatch):
+    """With the shipped mono weights beside the colour ones, ``fastseg`` segments a grey image
+    (and a grey JPEG) with them and a colour image without; a checkpoint given is used for
+    every image; a missing mono checkpoint is a one-line error for ``fastseg-mono``."""
+    import imageio.v3 as iio
+
+    import cablesort.perception.fastseg as fs
+    from cablesort.perception.fastseg import is_mono, to_mono
+    from cablesort.perception.segmenter import get_segmenter
+
+    rgb = samples[5].rgb
+    iio.imwrite(tmp_path / "g.jpg", to_mono(rgb), quality=60)
+    jpeg = iio.imread(tmp_path / "g.jpg")
+    jpeg = np.repeat(jpeg[..., None], 3, axis=2) if jpeg.ndim == 2 else jpeg[..., :3]
+    assert is_mono(to_mono(rgb)) and is_mono(jpeg) and not is_mono(rgb)
+    colour = get_segmenter("fastseg", fs.DEFAULT_CHECKPOINT)  # given: no twin
+    assert colour.mono_twin is None
+    mono = FastSeg(colour.net, replace(colour.cfg, mono=True), {})
+    torch.save(mono.state({}), tmp_path / "mono.pt")
+    monkeypatch.setattr(fs, "DEFAULT_MONO_CHECKPOINT", tmp_path / "mono.pt")
+    seg = get_segmenter("fastseg")
+    assert seg.mono_twin is not None and seg.mono_twin.cfg.mono and not seg.cfg.mono
+    seen = []
+    real = FastSeg.raw
+
+    def spy(self, img):
+        seen.append(self.cfg.mono)
+        return real(self, img)
+
+    monkeypatch.setattr(FastSeg, "raw", spy)
+    seg.predict(rgb)
+    seg.predict(to_mono(rgb))
+    assert seen == [False, True]
+    assert get_segmenter("fastseg-mono").cfg.mono
+    monkeypatch.setattr(fs, "DEFAULT_MONO_CHECKPOINT", tmp_path / "none.pt")
+    assert get_segmenter("fastseg").mono_twin is None  # no mono weights shipped: colour only
+    with pytest.raises(SpecError, match="^--checkpoint: no fastseg checkpoint at .*none.pt"):
+        get_segmenter("fastseg-mono")

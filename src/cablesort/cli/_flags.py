@@ -14,8 +14,8 @@ def add_model(
         "--model",
         default=default,
         nargs="+" if many else None,
-        help="segmenter: fastseg, mask2former, yolov8-seg, classical, with post-steps "
-        f"+split / +geo / +chains / +edge, chained (e.g. fastseg+geo+edge){what} "
+        help="segmenter: fastseg, fastseg-mono, mask2former, yolov8-seg, classical, with "
+        f"post-steps +split / +geo / +chains / +edge, chained (e.g. fastseg+geo+edge){what} "
         f"(default: {default or 'all'})",
     )
     p.add_argument("--checkpoint", default=None, help="its checkpoint (default: the shipped one)")

@@ -41,9 +41,13 @@ __all__ = [
     "discriminative_loss",
     "instances_from_outputs",
     "DEFAULT_CHECKPOINT",
+    "DEFAULT_MONO_CHECKPOINT",
+    "is_mono",
+    "to_mono",
 ]
 
 DEFAULT_CHECKPOINT = shipped_checkpoint("fastseg")
+DEFAULT_MONO_CHECKPOINT = shipped_checkpoint("fastseg-mono")
 
 
 @dataclass(frozen=True)
@@ -255,6 +259,16 @@ def to_mono(rgb: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), cv2.COLOR_GRAY2RGB)
 
 
+def is_mono(rgb: np.ndarray, tol: int = 3) -> bool:
+    """Whether an (H, W, 3) uint8 image is monochrome: on every 4th row and column its three
+    channels differ by at most ``tol`` grey levels (a grey JPEG decoded to RGB stays within
+    that)."""
+    s = rgb[::4, ::4].astype(np.int16)
+    return bool(np.abs(s[..., 0] - s[..., 1]).max(initial=0) <= tol) and bool(
+        np.abs(s[..., 1] - s[..., 2]).max(initial=0) <= tol
+    )
+
+
 def to_tensor(rgb: np.ndarray, size: tuple[int, int]) -> torch.Tensor:
     """(H, W, 3) uint8 → (1, 3, h, w) float, resized and normalised."""
     import cv2
@@ -319,6 +333,10 @@ class FastSeg:
         self.net = net.eval()
         self.cfg = cfg
         self.meta = meta or {}
+        self.mono_twin: FastSeg | None = None
+        """Weights for monochrome images: :meth:`predict` hands every image that
+        :func:`is_mono` calls grey to it (the shipped default pairs ``fastseg.pt`` with
+        ``fastseg-mono.pt``; None: this network segments every image)."""
         if threads:
             torch.set_num_threads(threads)
 
@@ -366,7 +384,10 @@ class FastSeg:
         return 1 / (1 + np.exp(-fg)), emb
 
     def predict(self, rgb: np.ndarray) -> list[Instance]:
-        """Instances of an (H, W, 3) uint8 RGB image of any size."""
+        """Instances of an (H, W, 3) uint8 RGB image of any size (a monochrome one by
+        :attr:`mono_twin` when there is one)."""
+        if self.mono_twin is not None and rgb.ndim == 3 and rgb.shape[2] == 3 and is_mono(rgb):
+            return self.mono_twin.predict(rgb)
         fg, emb = self.raw(rgb)
         inst = instances_from_outputs(fg, emb, self.cfg)
         if self.cfg.geo_merge:
@@ -585,4 +606,17 @@ def _absorb_small_pieces(lab: np.ndarray, min_piece: int) -> np.ndarray:
 
 @register("fastseg")
 def _factory(checkpoint: Path | None) -> FastSeg:
-    return FastSeg.from_checkpoint(checkpoint_or_default("fastseg", checkpoint, DEFAULT_CHECKPOINT))
+    """The checkpoint given, for every image; without one the shipped colour weights, with the
+    shipped monochrome weights (when present) for grey images."""
+    seg = FastSeg.from_checkpoint(checkpoint_or_default("fastseg", checkpoint, DEFAULT_CHECKPOINT))
+    if checkpoint is None and DEFAULT_MONO_CHECKPOINT.is_file():
+        seg.mono_twin = FastSeg.from_checkpoint(DEFAULT_MONO_CHECKPOINT)
+    return seg
+
+
+@register("fastseg-mono")
+def _mono_factory(checkpoint: Path | None) -> FastSeg:
+    """The shipped monochrome weights (or the checkpoint given) for every image, colour or
+    not."""
+    path = checkpoint_or_default("fastseg", checkpoint, DEFAULT_MONO_CHECKPOINT, "with --mono")
+    return FastSeg.from_checkpoint(path)
