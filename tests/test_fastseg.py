@@ -651,8 +651,8 @@ def test_a_mono_model_sees_luma_only_in_training_and_at_inference(tiny_data, tmp
     so, and at inference a colour image and its greyscale twin give the same outputs."""
     from cablesort.cli import main
     from cablesort.dataset.reader import load_training_dir
-    from cablesort.perception.fastseg import to_mono
     from cablesort.perception.fastseg_train import fastseg_batch
+    from cablesort.perception.mono import to_mono
 
     rgb = samples[5].rgb
     grey = to_mono(rgb)
@@ -685,7 +685,7 @@ def test_the_default_fastseg_hands_grey_images_to_its_mono_twin(samples, tmp_pat
     import imageio.v3 as iio
 
     import cablesort.perception.fastseg as fs
-    from cablesort.perception.fastseg import is_mono, to_mono
+    from cablesort.perception.mono import is_mono, to_mono
     from cablesort.perception.segmenter import get_segmenter
 
     rgb = samples[5].rgb

@@ -38,6 +38,7 @@ from cablesort.errors import SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb, write_jpg
 from cablesort.perception.instance import instances_from_coco
 from cablesort.perception.metrics import aggregate, score_image
+from cablesort.perception.mono import to_mono
 
 __all__ = ["PERTURBATIONS", "bench_robustness", "format_robustness"]
 
@@ -103,10 +104,6 @@ def _zoom(s: float) -> Perturbation:
     return f
 
 
-def _grey(x: np.ndarray) -> np.ndarray:
-    return cv2.cvtColor(cv2.cvtColor(x, cv2.COLOR_RGB2GRAY), cv2.COLOR_GRAY2RGB)
-
-
 PERTURBATIONS: dict[str, Perturbation] = {
     "clean": lambda rgb, masks: (rgb, masks),
     "jpeg50": _jpeg(50),
@@ -116,7 +113,7 @@ PERTURBATIONS: dict[str, Perturbation] = {
     "noise12": _photometric(_noise(12.0)),
     "dark": _photometric(lambda x: x * 0.45),
     "bright": _photometric(lambda x: x * 1.8),
-    "grey": _photometric(_grey),
+    "grey": _photometric(to_mono),
     "photo2x": _upscale(2.0),
     "zoom1.5": _zoom(1.5),
 }

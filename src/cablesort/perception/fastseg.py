@@ -25,6 +25,7 @@ from cablesort.errors import SpecError
 from cablesort.models import shipped_checkpoint
 from cablesort.perception.fastops import cat_conv, upsample_bilinear
 from cablesort.perception.instance import Instance
+from cablesort.perception.mono import is_mono, to_mono
 from cablesort.perception.segmenter import (
     PostFilterCfg,
     checkpoint_or_default,
@@ -42,8 +43,6 @@ __all__ = [
     "instances_from_outputs",
     "DEFAULT_CHECKPOINT",
     "DEFAULT_MONO_CHECKPOINT",
-    "is_mono",
-    "to_mono",
 ]
 
 DEFAULT_CHECKPOINT = shipped_checkpoint("fastseg")
@@ -249,24 +248,6 @@ def net_size(h: int, w: int, width: int) -> tuple[int, int]:
     nw = max(32, int(round(width / 32)) * 32)
     nh = max(32, int(round(h * nw / w / 32)) * 32)
     return nh, nw
-
-
-def to_mono(rgb: np.ndarray) -> np.ndarray:
-    """(H, W, 3) RGB → the same shape and dtype with every channel its luma (OpenCV's
-    ITU-R BT.601 weights), as a monochrome camera would give it."""
-    import cv2
-
-    return cv2.cvtColor(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), cv2.COLOR_GRAY2RGB)
-
-
-def is_mono(rgb: np.ndarray, tol: int = 3) -> bool:
-    """Whether an (H, W, 3) uint8 image is monochrome: on every 4th row and column its three
-    channels differ by at most ``tol`` grey levels (a grey JPEG decoded to RGB stays within
-    that)."""
-    s = rgb[::4, ::4].astype(np.int16)
-    return bool(np.abs(s[..., 0] - s[..., 1]).max(initial=0) <= tol) and bool(
-        np.abs(s[..., 1] - s[..., 2]).max(initial=0) <= tol
-    )
 
 
 def to_tensor(rgb: np.ndarray, size: tuple[int, int]) -> torch.Tensor:

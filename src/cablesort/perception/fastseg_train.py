@@ -21,9 +21,9 @@ from cablesort.perception.fastseg import (
     FastSegNet,
     discriminative_loss,
     net_size,
-    to_mono,
     to_tensor,
 )
+from cablesort.perception.mono import to_mono
 from cablesort.perception.train import TrainCfg, train_model
 
 __all__ = [
