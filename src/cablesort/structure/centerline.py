@@ -266,9 +266,9 @@ def skeleton_junctions(skel: np.ndarray, radius: float) -> np.ndarray:
         if len(rim) < 3:
             continue
         lo = rim.min(axis=0)
-        img = np.zeros(tuple(rim.max(axis=0) - lo + 1), bool)
-        img[rim[:, 0] - lo[0], rim[:, 1] - lo[1]] = True
-        if ndimage.label(img, structure=np.ones((3, 3)))[1] >= 3:  # arms leaving the disc
+        img = np.zeros(tuple(rim.max(axis=0) - lo + 1), np.uint8)
+        img[rim[:, 0] - lo[0], rim[:, 1] - lo[1]] = 1
+        if cv2.connectedComponents(img, connectivity=8)[0] - 1 >= 3:  # arms leaving the disc
             out.append(c[::-1])
     return np.array(out, float).reshape(-1, 2)
 
