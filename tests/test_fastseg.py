@@ -54,6 +54,11 @@ def test_tiny_training_lowers_the_loss_and_checkpoints_round_trip(tiny_data):
     )
     steps = [json.loads(x)["step"] for x in (run / "log.jsonl").read_text().splitlines()]
     assert steps[-2:] == [31, 32]
+    # the run's last step loads as a model as well (its architecture, not its training settings)
+    last = FastSeg.from_checkpoint(run / "last.pt")
+    assert (last.cfg.width, last.cfg.channels) == (160, (8, 16, 24))
+    saved = torch.load(run / "last.pt", weights_only=False)["model"]
+    assert all(torch.equal(v, saved[k]) for k, v in last.net.state_dict().items())
     # post-processing chosen on the training hold-out, written into a loadable checkpoint
     from cablesort.perception.tune import tune_fastseg
 
@@ -338,6 +343,8 @@ def test_a_run_folder_of_another_network_is_a_one_line_error(tiny_data, tmp_path
     cfg = TrainCfg(steps=5, batch=1, val_frac=0.34)
     with pytest.raises(SpecError, match="^--out: cannot resume from .*last.pt"):
         train_fastseg(tiny_data / "ds", run, cfg, FastSegCfg(width=160, channels=(8, 16, 24)))
+    with pytest.raises(SpecError, match="^--checkpoint: .*last.pt without its architecture"):
+        FastSeg.from_checkpoint(run / "last.pt")
 
 
 def test_own_photos_with_polygon_labels_train(tmp_path):

@@ -53,15 +53,26 @@ def load_checkpoint(
 ) -> tuple[Any, torch.nn.Module, dict[str, Any]]:
     """Load ``{"model", "cfg", "meta"}``: ``build(cfg dict) -> (cfg, net)``, then the weights.
 
+    A training run's ``RUN/last.pt`` loads too: its architecture is ``model_cfg`` (its ``cfg``
+    holds the training settings), so the last step of a run can be scored like its best.
+
     Returns:
         (cfg, net with the weights, meta).
 
     Raises:
-        SpecError: missing or unreadable checkpoint (one line, naming ``--checkpoint``).
+        SpecError: missing or unreadable checkpoint, or a ``last.pt`` written before runs
+            recorded their architecture (one line, naming ``--checkpoint``).
     """
 
     def use(ck: dict[str, Any]) -> tuple[Any, torch.nn.Module, dict[str, Any]]:
-        cfg, net = build(ck["cfg"])
+        arch = ck.get("cfg")
+        if "opt" in ck:  # a run's resume state (perception.train)
+            arch = ck.get("model_cfg")
+            if arch is None:
+                raise SpecError(
+                    "--checkpoint", f"{path} is a run's last.pt without its architecture"
+                )
+        cfg, net = build(arch)
         net.load_state_dict(ck["model"])
         return cfg, net, ck.get("meta", {})
 
