@@ -11,7 +11,7 @@ import torch
 
 from cablesort.errors import SpecError
 
-__all__ = ["save_checkpoint", "load_checkpoint", "read_checkpoint"]
+__all__ = ["save_checkpoint", "load_checkpoint", "read_checkpoint", "architecture"]
 
 T = TypeVar("T")
 
@@ -48,6 +48,13 @@ def read_checkpoint(
         raise SpecError(flag, f"{fail} {p}: {e}") from None
 
 
+def architecture(ck: dict[str, Any]) -> dict[str, Any] | None:
+    """The architecture dict of a loaded checkpoint: a model checkpoint's ``cfg``, or a training
+    run's ``last.pt``'s ``model_cfg`` (its ``cfg`` holds the training settings); None when the
+    file records none (a ``last.pt`` from before runs recorded their architecture)."""
+    return ck.get("model_cfg") if "opt" in ck else ck.get("cfg")
+
+
 def load_checkpoint(
     path: str | Path, build: Callable[[dict[str, Any]], tuple[Any, torch.nn.Module]]
 ) -> tuple[Any, torch.nn.Module, dict[str, Any]]:
@@ -65,13 +72,9 @@ def load_checkpoint(
     """
 
     def use(ck: dict[str, Any]) -> tuple[Any, torch.nn.Module, dict[str, Any]]:
-        arch = ck.get("cfg")
-        if "opt" in ck:  # a run's resume state (perception.train)
-            arch = ck.get("model_cfg")
-            if arch is None:
-                raise SpecError(
-                    "--checkpoint", f"{path} is a run's last.pt without its architecture"
-                )
+        arch = architecture(ck)
+        if arch is None and "opt" in ck:
+            raise SpecError("--checkpoint", f"{path} is a run's last.pt without its architecture")
         cfg, net = build(arch)
         net.load_state_dict(ck["model"])
         return cfg, net, ck.get("meta", {})

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from cablesort.errors import SpecError
-from cablesort.perception.checkpoint import read_checkpoint
+from cablesort.perception.checkpoint import architecture, read_checkpoint
 from cablesort.perception.train import TrainAdapter
 
 __all__ = ["make_adapter", "init_arch"]
@@ -59,7 +59,7 @@ def init_arch(model: str, path: str | Path) -> Any:
         raise SpecError("--init", f"fastseg or mask2former only, not {model!r}")
 
     def use(ck: dict[str, Any]) -> Any:
-        d = ck.get("model_cfg") if "opt" in ck else ck.get("cfg")
+        d = architecture(ck)
         if d is None:
             return None
         try:
