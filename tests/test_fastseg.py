@@ -244,6 +244,27 @@ def test_init_takes_the_architecture_of_the_checkpoint(tiny_data, tmp_path, caps
     assert main([*args, "--out", str(tmp_path / "f"), "--refine", "-1"]) == 2
 
 
+def test_val_every_sets_when_the_hold_out_is_scored(tiny_data, tmp_path, capsys):
+    """``train --val-every N`` scores the hold-out every N steps and at the last one (best.pt is
+    the best of those); below 1 it is a one-line error before any work."""
+    import json
+
+    from cablesort.cli import main
+
+    base = FastSegCfg(width=160, channels=(8, 16, 24))
+    train_fastseg(tiny_data / "ds", tmp_path / "a", TrainCfg(steps=1, batch=1), base, False)
+    args = ["train", "--data", str(tiny_data / "ds"), "--steps", "5", "--batch", "1"]
+    init = ["--init", str(tmp_path / "a" / "best.pt")]
+    assert main([*args, "--out", str(tmp_path / "r"), *init, "--val-every", "2"]) == 0
+    rows = [json.loads(x) for x in (tmp_path / "r" / "log.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in rows if "val_inst_miou" in r] == [2, 4, 5]
+    capsys.readouterr()
+    assert main([*args, "--out", str(tmp_path / "z"), "--val-every", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "cablesort: error: --val-every: at least 1, got 0"
+    assert not (tmp_path / "z").exists()
+
+
 def test_training_device_names_and_their_errors(tiny_data, tmp_path, capsys):
     from cablesort.cli import main
     from cablesort.errors import SpecError

@@ -39,6 +39,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="yolov8-seg: label-mask downsampling for the mask loss (1, 2, 4; ultralytics: 4)",
     )
     p.add_argument("--batch", type=int, default=4, help="images per step")
+    p.add_argument(
+        "--val-every",
+        type=int,
+        default=200,
+        help="fastseg, mask2former: score the hold-out every N steps (and at the last); "
+        "best.pt is the best of those",
+    )
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: per model)")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all)")
     p.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or a CUDA index N")
@@ -168,10 +175,13 @@ def run(a: argparse.Namespace) -> None:
         raise CableSortError("--grey: with --photo-aug, in [0, 1]")
     if a.defocus != 0.0 and (a.model != "fastseg" or not 0.0 <= a.defocus <= 1.0):
         raise CableSortError("--defocus: fastseg only, in [0, 1]")
+    if a.val_every < 1:
+        raise CableSortError(f"--val-every: at least 1, got {a.val_every}")
     adapter = make_adapter(a.model, model_cfg, fg_loss=a.fg_loss)
     cfg = TrainCfg(
         steps=a.steps,
         batch=a.batch,
+        val_every=a.val_every,
         lr=a.lr or adapter.default_lr,
         threads=a.threads or torch.get_num_threads(),
         data_weights=tuple(a.data_weights or ()),
