@@ -130,3 +130,19 @@ def test_rich_scenes_draw_busy_tops_other_image_shapes_and_closer_cameras():
     sample = render_sample(portrait, RICH)
     assert sample.rgb.shape == (640, 480, 3)
     assert sample.seg.shape == (640, 480) and (sample.seg >= 0).any()
+
+
+def test_loops_scenes_are_classic_ones_with_loops_and_shared_colours_only():
+    loops = scene_preset("loops")
+    scenes = {s: sample_scene(s, loops) for s in range(40)}
+    assert any(c.self_collide for sc in scenes.values() for c in sc.cables)
+    assert any(_min_colour_gap(sc) < 0.15 for sc in scenes.values())
+    plain = 0
+    for s, sc in scenes.items():  # never rich's objects, busy tops, cameras or image shapes
+        got, base = sc.to_dict(), sample_scene(s).to_dict()
+        assert not sc.distractors and len(got.pop("cables")) == len(base.pop("cables"))
+        assert got == base  # table, camera, lights, image size: classic's
+        if not any(c.self_collide for c in sc.cables) and _min_colour_gap(sc) > 0.2:
+            assert sc.to_json() == sample_scene(s).to_json()  # nothing drawn: the classic scene
+            plain += 1
+    assert plain

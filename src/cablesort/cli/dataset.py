@@ -7,6 +7,7 @@ from pathlib import Path
 
 from cablesort.cli._flags import add_out
 from cablesort.seeds import SPLITS
+from cablesort.sim.scene import SCENE_PRESETS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -34,9 +35,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--scenes",
         default="classic",
-        choices=["classic", "rich"],
-        help="scene distribution: classic (the benchmarks' and the shipped models'; default) or "
-        "rich (adds self-crossing loops, same-colour cables and objects that are not cables)",
+        choices=sorted(SCENE_PRESETS),
+        help="scene distribution: classic (the benchmarks' and the shipped models'; default), "
+        "rich (adds self-crossing loops, same-colour cables, objects that are not cables, busy "
+        "tops, other cameras and image shapes) or loops (classic with self-crossing loops and "
+        "same-colour cables only)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

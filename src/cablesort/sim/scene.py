@@ -157,6 +157,7 @@ SCENE_PRESETS: dict[str, SceneCfg] = {
         wide_camera_prob=0.5,
         sizes=((640, 480), (480, 640), (640, 360)),
     ),
+    "loops": SceneCfg(cable=CableCfg(loop_prob=0.4), same_colour_prob=0.3),
 }
 """Scene distributions. ``classic``: every benchmark and the shipped models' training data.
 ``rich`` adds what real piles have and ``classic`` lacks: cables that cross themselves through
@@ -165,7 +166,11 @@ the table that are not cables, busy table tops (35 %), cameras 0.3-1.0 m high ti
 (50 %) and portrait and 16:9 images as well as 4:3 (one in three each). At 640 px wide the
 scene sizes give cables 5-11 px wide (classic) and up to about 25 px (rich's closest cameras).
 All of these draw from their own random stream, so ``rich`` leaves a scene's cables, colours,
-table and lights as ``classic`` draws them wherever its kinds add nothing."""
+table and lights as ``classic`` draws them wherever its kinds add nothing. ``loops`` is
+``classic`` with only the two kinds of a plain table's pile: self-crossing loops (40 % of
+cables) and shared colours (30 % of scenes); its tables, cameras and image size are
+``classic``'s, so a model can learn them without the busy tops and objects that cost
+``classic`` its foreground when ``rich`` was in the mix."""
 
 
 @dataclass(frozen=True)
