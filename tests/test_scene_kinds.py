@@ -139,10 +139,11 @@ def test_loops_scenes_are_classic_ones_with_loops_and_shared_colours_only():
     assert any(_min_colour_gap(sc) < 0.15 for sc in scenes.values())
     plain = 0
     for s, sc in scenes.items():  # never rich's objects, busy tops, cameras or image shapes
-        got, base = sc.to_dict(), sample_scene(s).to_dict()
+        classic = sample_scene(s)
+        got, base = sc.to_dict(), classic.to_dict()
         assert not sc.distractors and len(got.pop("cables")) == len(base.pop("cables"))
         assert got == base  # table, camera, lights, image size: classic's
         if not any(c.self_collide for c in sc.cables) and _min_colour_gap(sc) > 0.2:
-            assert sc.to_json() == sample_scene(s).to_json()  # nothing drawn: the classic scene
+            assert sc.to_json() == classic.to_json()  # nothing drawn: the classic scene
             plain += 1
     assert plain
