@@ -161,12 +161,13 @@ def merge_fragments(
         cfg: A :class:`cablesort.structure.continuation.ContinuationCfg` (default settings).
     """
     from cablesort.structure.colour_split import split_by_colour
-    from cablesort.structure.continuation import ContinuationCfg, merge_along_chains
+    from cablesort.structure.continuation import ContinuationCfg, image_lab, merge_along_chains
     from cablesort.structure.ring import closed_ring, ring_hosts
     from cablesort.structure.shape import mask_shape
 
     cfg = cfg or ContinuationCfg()
-    groups = merge_along_chains(rgb, [i.mask for i in inst], cfg)
+    lab = image_lab(rgb) if inst else None  # converted once for every step
+    groups = merge_along_chains(rgb, [i.mask for i in inst], cfg, lab)
     merged = [
         Instance(
             np.logical_or.reduce([inst[k].mask for k in g]),
@@ -176,7 +177,7 @@ def merge_fragments(
         for g in groups
     ]
     if cfg.colour_split:
-        parts = split_by_colour(rgb, [i.mask for i in merged], cfg)
+        parts = split_by_colour(rgb, [i.mask for i in merged], cfg, lab)
         merged = [
             Instance(p, i.score, i.label) for i, ps in zip(merged, parts, strict=True) for p in ps
         ]

@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from cablesort.structure.centerline import half_thickness
-from cablesort.structure.continuation import ContinuationCfg
+from cablesort.structure.continuation import ContinuationCfg, image_lab
 from cablesort.structure.shape import length_in_widths
 
 __all__ = ["split_by_colour", "colour_centres"]
@@ -49,7 +49,10 @@ def colour_centres(lab: np.ndarray) -> np.ndarray:
 
 
 def split_by_colour(
-    rgb: np.ndarray, masks: list[np.ndarray], cfg: ContinuationCfg | None = None
+    rgb: np.ndarray,
+    masks: list[np.ndarray],
+    cfg: ContinuationCfg | None = None,
+    lab: np.ndarray | None = None,
 ) -> list[list[np.ndarray]]:
     """Per instance, its parts by colour: ``[mask]``, or two masks that partition it.
 
@@ -58,6 +61,8 @@ def split_by_colour(
         masks: (H, W) bool instance masks.
         cfg: Settings (``max_colour_dist``, ``lightness_weight``, ``min_area`` at 640 px wide and
             scaled by area, ``colour_split_thin``, ``split.min_chain_widths``).
+        lab: ``rgb`` as :func:`cablesort.structure.continuation.image_lab` gives it, if
+            already converted.
     """
     cfg = cfg or ContinuationCfg()
     out: list[list[np.ndarray]] = []
@@ -67,7 +72,6 @@ def split_by_colour(
     min_area = cfg.min_area * (W / 640.0) ** 2
     weight = np.array([cfg.lightness_weight, 1.0, 1.0], np.float32)
     kernel = np.ones((3, 3), np.uint8)
-    lab: np.ndarray | None = None
     for m in masks:
         out.append([m])
         rows = np.flatnonzero(m.any(axis=1))
@@ -82,7 +86,7 @@ def split_by_colour(
         if core.sum() < min_area:
             continue
         if lab is None:  # once per image, when first needed
-            lab = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2LAB)
+            lab = image_lab(rgb)
         X = lab[r0:r1, c0:c1][core].astype(np.float32) / weight
         C = colour_centres(X)
         if np.linalg.norm(C[0] - C[1]) < cfg.max_colour_dist:

@@ -30,6 +30,7 @@ __all__ = [
     "absorb_slivers",
     "chain_colour",
     "geometric_chains",
+    "image_lab",
     "merge_along_chains",
 ]
 
@@ -90,36 +91,61 @@ class ContinuationCfg:
     chain_split: bool = False
 
 
-def chain_colour(rgb: np.ndarray, lightness_weight: float) -> np.ndarray:
+def chain_colour(
+    rgb: np.ndarray, lightness_weight: float, lab: np.ndarray | None = None
+) -> np.ndarray:
     """(H, W, 3) float32 colour of an (H, W, 3) uint8 RGB image as the chains compare it:
-    OpenCV's 8-bit CIELAB with lightness divided by ``lightness_weight``."""
-    lab = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2LAB)
+    OpenCV's 8-bit CIELAB with lightness divided by ``lightness_weight`` (``lab``: that image
+    already converted, :func:`image_lab`)."""
+    if lab is None:
+        lab = image_lab(rgb)
     return lab / np.array([lightness_weight, 1.0, 1.0], np.float32)
 
 
+def image_lab(rgb: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8 OpenCV 8-bit CIELAB of an (H, W, 3) uint8 RGB image (a per-pixel
+    conversion: a crop of the result is the conversion of the crop)."""
+    return cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2LAB)
+
+
+def _mask_box(m: np.ndarray) -> tuple[int, int, int, int] | None:
+    """Bounding box (r0, r1, c0, c1) of an (H, W) bool mask's pixels (None when empty)."""
+    rows = np.flatnonzero(m.any(axis=1))
+    if not len(rows):
+        return None
+    cols = np.flatnonzero(m[rows[0] : rows[-1] + 1].any(axis=0))
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+
+
 def geometric_chains(
-    masks: list[np.ndarray], cfg: ContinuationCfg | None = None, rgb: np.ndarray | None = None
+    masks: list[np.ndarray],
+    cfg: ContinuationCfg | None = None,
+    rgb: np.ndarray | None = None,
+    lab: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     """The cables geometry sees in the union of ``masks`` ((H, W) bool each): per connected
     piece of foreground, its chains through the skeleton's junctions (a partition of it).
 
     With ``rgb`` ((H, W, 3) uint8, the image) and ``cfg.split.max_colour_dist`` > 0, two arms
     of a junction pair only when their colours agree as well (CIELAB, lightness divided by
-    ``cfg.lightness_weight``, as the chain merge measures colour)."""
+    ``cfg.lightness_weight``, as the chain merge measures colour; ``lab``: the image already
+    converted by :func:`image_lab`)."""
     cfg = cfg or ContinuationCfg()
     if not masks:
         return []
     union = np.logical_or.reduce(masks).astype(np.uint8)
-    n, lab = cv2.connectedComponents(union, connectivity=8)
+    n, comp = cv2.connectedComponents(union, connectivity=8)
     out: list[np.ndarray] = []
     colour = None
     if rgb is not None and cfg.split.max_colour_dist > 0:  # converted on the union's box only
         rows, cols = np.flatnonzero(union.any(axis=1)), np.flatnonzero(union.any(axis=0))
         box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
         colour = np.empty(rgb.shape, np.float32)  # read only on the masks, inside the box
-        colour[box] = chain_colour(rgb[box], cfg.lightness_weight)
+        colour[box] = chain_colour(
+            rgb[box], cfg.lightness_weight, None if lab is None else lab[box]
+        )
     for k in range(1, n):
-        piece = lab == k
+        piece = comp == k
         if piece.sum() < cfg.min_area:
             out.append(piece)
             continue
@@ -183,7 +209,10 @@ def absorb_slivers(masks: list[np.ndarray], cfg: ContinuationCfg | None = None) 
 
 
 def merge_along_chains(
-    rgb: np.ndarray, masks: list[np.ndarray], cfg: ContinuationCfg | None = None
+    rgb: np.ndarray,
+    masks: list[np.ndarray],
+    cfg: ContinuationCfg | None = None,
+    lab: np.ndarray | None = None,
 ) -> list[list[int]]:
     """Groups of instance indices to merge: instances that mostly lie on the same geometric
     chain and whose mean colours agree (every index appears in exactly one group).
@@ -192,6 +221,7 @@ def merge_along_chains(
         rgb: (H, W, 3) uint8 image.
         masks: (H, W) bool instance masks.
         cfg: Settings.
+        lab: ``rgb`` as :func:`image_lab` gives it, if already converted.
     """
     cfg = cfg or ContinuationCfg()
     if len(masks) < 2:
@@ -199,16 +229,26 @@ def merge_along_chains(
     host = absorb_slivers(masks, cfg)
     parent = list(host)
     owner = np.zeros(masks[0].shape, np.int32)
-    for k, c in enumerate(geometric_chains(masks, cfg, rgb)):
+    if lab is None:
+        lab = image_lab(rgb)
+    for k, c in enumerate(geometric_chains(masks, cfg, rgb, lab)):
         owner[c] = k + 1
-    lab = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(float)
     weight = np.array([cfg.lightness_weight, 1.0, 1.0])  # lightness counts less than hue
     chain, colour = [], []
     for i, m in enumerate(masks):
-        v = owner[m]
+        box = _mask_box(m)
+        if box is None:
+            chain.append(-1 - i)
+            colour.append(np.zeros(3))
+            continue
+        r0, r1, c0, c1 = box
+        mc = m[r0:r1, c0:c1]
+        v = owner[r0:r1, c0:c1][mc]
         v = v[v > 0]
         chain.append(int(np.bincount(v).argmax()) if v.size else -1 - i)
-        colour.append(lab[m.ravel()].mean(axis=0) / weight if m.any() else np.zeros(3))
+        # an exact integer sum: the same mean as summing the pixels as floats
+        px = lab[r0:r1, c0:c1][mc]
+        colour.append(px.sum(axis=0, dtype=np.int64) / len(px) / weight)
 
     def root(i: int) -> int:
         while parent[i] != i:

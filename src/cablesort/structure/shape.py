@@ -63,14 +63,15 @@ def fill_thin_holes(crop: np.ndarray, depth: float) -> tuple[np.ndarray, bool]:
     n, holes, stats, _ = cv2.connectedComponentsWithStats(back, connectivity=4)
     if n <= 2:
         return crop, False
-    inside = holes > 1
-    deepest = np.zeros(n)
-    np.maximum.at(deepest, holes[inside], cv2.distanceTransform(back, cv2.DIST_L2, 5)[inside])
-    wide = (deepest >= depth) & (stats[:, cv2.CC_STAT_AREA] >= MIN_HOLE_PX)
+    # a hole is deep when one of its pixels lies at least ``depth`` from the mask
+    deep = np.zeros(n, bool)
+    deep[holes[(holes > 1) & (cv2.distanceTransform(back, cv2.DIST_L2, 5) >= depth)]] = True
+    wide = deep & (stats[:, cv2.CC_STAT_AREA] >= MIN_HOLE_PX)
     wide[:2] = False
-    gaps = np.flatnonzero(~wide[2:]) + 2
-    if len(gaps):
-        pad = pad | np.isin(holes, gaps)
+    gap = ~wide
+    gap[:2] = False
+    if gap.any():
+        pad = pad | gap[holes]
     return pad[1:-1, 1:-1], bool(wide.any())
 
 

@@ -121,10 +121,23 @@ def _arms(
         (branch label, start point (col, row), unit outward tangent) per arm.
     """
     rows, cols = np.flatnonzero(region.any(axis=1)), np.flatnonzero(region.any(axis=0))
+    box = (rows[0], rows[-1] + 1, cols[0], cols[-1] + 1)
+    return _arms_in_box(branches, region.view(np.uint8), 1, box, reach)
+
+
+def _arms_in_box(
+    branches: np.ndarray,
+    regions: np.ndarray,
+    g: int,
+    box: tuple[int, int, int, int],
+    reach: float,
+) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """:func:`_arms` of the region ``regions == g`` ((h, w) int labels), given its bounding
+    box (r0, r1, c0, c1): only the labels near it are read."""
     m = int(np.ceil(reach)) + 3
-    y0, x0 = max(rows[0] - m, 0), max(cols[0] - m, 0)
-    y1, x1 = min(rows[-1] + m + 1, region.shape[0]), min(cols[-1] + m + 1, region.shape[1])
-    reg, br = region[y0:y1, x0:x1], branches[y0:y1, x0:x1]
+    y0, x0 = max(box[0] - m, 0), max(box[2] - m, 0)
+    y1, x1 = min(box[1] + m, regions.shape[0]), min(box[3] + m, regions.shape[1])
+    reg, br = regions[y0:y1, x0:x1] == g, branches[y0:y1, x0:x1]
     dreg = cv2.distanceTransform((~reg).astype(np.uint8), cv2.DIST_L2, 5)
     lab, n = _label8((br > 0) & (dreg <= reach))
     out = []
@@ -315,14 +328,18 @@ def _pair_arms(
     chains = DisjointSet(range(n + 1))
     bridges: list[tuple[int, np.ndarray, np.ndarray]] = []
     cos_max = -np.cos(np.deg2rad(cfg.max_bend_deg))  # outward tangents nearly opposite
-    regions, n_regions = _label8(inside)
+    n_regions, regions, stats, _ = cv2.connectedComponentsWithStats(
+        inside.astype(np.uint8), connectivity=8
+    )
+    n_regions -= 1
     region_arms: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}
     open_arms: list[tuple[int, tuple[int, np.ndarray, np.ndarray]]] = []  # (region, arm)
     members = None  # each branch's pixels, for the colour test
     model = _model(cfg) if colour is not None else None
     reach = _arm_reach(width)
     for g in range(1, n_regions + 1):
-        arms = _arms(branches, regions == g, reach)
+        x, y, bw, bh = (int(v) for v in stats[g, :4])
+        arms = _arms_in_box(branches, regions, g, (y, y + bh, x, x + bw), reach)
         long_arms = [a for a in arms if not spur[a[0]]]
         bend = len(long_arms) == 2 < len(arms)  # spurs aside, one cable bending here
         if bend:
@@ -499,16 +516,24 @@ def _nearest_cable(
 ) -> np.ndarray:
     """(h, w) int: 1 + the index in ``cables`` of the chain (its branches and the straight
     bridges across its junctions) nearest to each pixel."""
-    seeds = np.zeros(branches.shape, np.int32)
-    for k, c in enumerate(cables, start=1):
-        seeds[(branches > 0) & (roots[branches] == c)] = k
+    index = np.zeros(int(roots.max()) + 1, np.int32)  # chain id -> 1 + index in cables
+    index[np.asarray(cables, np.int64)] = np.arange(1, len(cables) + 1, dtype=np.int32)
+    seeds = index[roots[branches]]
+    seeds[branches == 0] = 0
+    h, w = seeds.shape
     for b, pa, pb in bridges:
-        root = int(roots[b])
-        if root in cables:
-            line = np.zeros_like(seeds, np.uint8)
+        k = int(index[roots[b]])
+        if k:  # the bridge's pixels, drawn on its own box; earlier seeds are kept
             p0, p1 = np.rint(pa).astype(int), np.rint(pb).astype(int)
-            cv2.line(line, (int(p0[0]), int(p0[1])), (int(p1[0]), int(p1[1])), 1, 1)
-            seeds[(line > 0) & (seeds == 0)] = cables.index(root) + 1
+            x0, y0 = max(min(p0[0], p1[0]), 0), max(min(p0[1], p1[1]), 0)
+            x1, y1 = min(max(p0[0], p1[0]) + 1, w), min(max(p0[1], p1[1]) + 1, h)
+            if x0 >= x1 or y0 >= y1:
+                continue
+            line = np.zeros((y1 - y0, x1 - x0), np.uint8)
+            a, b = (int(p0[0] - x0), int(p0[1] - y0)), (int(p1[0] - x0), int(p1[1] - y0))
+            cv2.line(line, a, b, 1, 1)
+            sub = seeds[y0:y1, x0:x1]
+            sub[(line > 0) & (sub == 0)] = k
     _, near = cv2.distanceTransformWithLabels(
         (seeds == 0).astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
     )
