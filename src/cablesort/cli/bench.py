@@ -16,7 +16,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "bench",
         help=(
             "benchmarks: table1, table2, table3, table4, structure, grouping, robustness, real, "
-            "speed"
+            "sim-speed, dataset-speed, seg-speed"
         ),
     )
     bs = p.add_subparsers(dest="bench", required=True, metavar="BENCH")
@@ -158,6 +158,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     dsp.add_argument("--n", type=int, default=40, help="images (default 40)")
     dsp.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     dsp.set_defaults(func=_dataset_speed)
+
+    sg = bs.add_parser(
+        "seg-speed", help="ms per image of segmenters, split into network and post-steps"
+    )
+    sg.add_argument("--data", required=True, help="a dataset folder (its images/) or images")
+    sg.add_argument(
+        "--model",
+        nargs="+",
+        default=["fastseg", "fastseg+geo"],
+        help="segmenters, run in turns (default: fastseg fastseg+geo)",
+    )
+    sg.add_argument("--checkpoint", default=None, help="their checkpoint (default: shipped)")
+    sg.add_argument("--n", type=int, default=40, help="images (default 40)")
+    sg.add_argument("--rounds", type=int, default=3, help="rounds per model (default 3)")
+    sg.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    sg.add_argument("--out", default=None, help="also write seg_speed.json there")
+    sg.set_defaults(func=_seg_speed)
 
 
 def _seed_flags(p: argparse.ArgumentParser) -> None:
@@ -325,6 +342,16 @@ def _sim_speed(a: argparse.Namespace) -> None:
     if a.out is not None:
         path = write_sim_speed(rows, a.out, robot=a.robot)
         print(f"-> {path}")
+
+
+def _seg_speed(a: argparse.Namespace) -> None:
+    import torch
+
+    from cablesort.bench.seg_speed import bench_seg_speed, format_seg_speed
+
+    torch.set_num_threads(max(1, a.threads))
+    r = bench_seg_speed(a.data, a.model, a.checkpoint, n=a.n, rounds=a.rounds, out=a.out)
+    print(format_seg_speed(r))
 
 
 def _dataset_speed(a: argparse.Namespace) -> None:
