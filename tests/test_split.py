@@ -189,3 +189,39 @@ def test_a_cable_crossing_the_loop_itself_leaves_the_loop_with_its_cable():
     assert len(parts) == 2
     ious = score_image(parts, [looped & ~straight, straight & ~looped]).matched_ious
     assert min(ious) > 0.85
+
+
+def test_bridge_seeds_match_lines_drawn_on_the_whole_crop():
+    """The bridges across junctions seed their cable exactly as a line drawn over the whole
+    crop would, earlier seeds kept, also for bridges that reach the crop's edge."""
+    from cablesort.structure.split import _nearest_cable
+
+    rng = np.random.default_rng(4)
+    branches = np.zeros((40, 60), np.int32)
+    branches[10, 5:55] = 1
+    branches[5:35, 30] = 2
+    branches[30, 0:20] = 3
+    roots = np.array([0, 1, 2, 1])
+    bridges = [
+        (int(rng.integers(1, 4)), rng.uniform(0, 59, 2), rng.uniform(0, 39, 2)) for _ in range(12)
+    ]
+    bridges += [
+        (1, np.array([0.0, 0.0]), np.array([59.0, 39.0])),
+        (2, np.array([59.4, 0.2]), np.array([0.0, 39.0])),
+    ]
+    cables = [1, 2]
+    seeds = np.zeros(branches.shape, np.int32)  # the reference: one full-crop canvas per line
+    for k, c in enumerate(cables, start=1):
+        seeds[(branches > 0) & (roots[branches] == c)] = k
+    for b, pa, pb in bridges:
+        if int(roots[b]) in cables:
+            line = np.zeros_like(seeds, np.uint8)
+            p0, p1 = np.rint(pa).astype(int), np.rint(pb).astype(int)
+            cv2.line(line, (int(p0[0]), int(p0[1])), (int(p1[0]), int(p1[1])), 1, 1)
+            seeds[(line > 0) & (seeds == 0)] = cables.index(int(roots[b])) + 1
+    _, near = cv2.distanceTransformWithLabels(
+        (seeds == 0).astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    lut = np.zeros(int(near.max()) + 1, np.int32)
+    lut[near[seeds > 0]] = seeds[seeds > 0]
+    assert np.array_equal(_nearest_cable(branches, roots, bridges, cables), lut[near])
