@@ -101,3 +101,25 @@ def test_the_command_fits_a_folder_and_refuses_validation_seeds(tmp_path, capsys
     assert load_pair_model(out).meta["sets"][0]["ids"] == [1000, 1000]
     assert main(["pairing", "--data", str(tmp_path / "val"), "--out", str(out)]) == 2
     assert "seeds from 9000 up" in capsys.readouterr().err
+
+
+def test_arm_widths_tell_a_thin_cable_from_a_thick_one_at_their_crossing(tmp_path):
+    a = np.zeros((240, 320), np.uint8)
+    cv2.line(a, (20, 40), (300, 200), 1, 5)
+    b = np.zeros_like(a)
+    cv2.line(b, (20, 200), (300, 40), 1, 15)
+    b, a = b > 0, (a > 0) & ~(b > 0)  # the thin one under the thick one
+    x, y = junction_pair_samples([a, b], None)
+    wr = x[:, FEATURES.index("width_ratio")]
+    assert (wr[y == 1] < 0.25).all() and (wr[y == 0] > 0.6).all()  # 5 px against 15 px
+    rng = np.random.default_rng(5)  # a width-only toy problem: the bend tells nothing
+    t = np.zeros((400, len(FEATURES)))
+    t[:, FEATURES.index("width_ratio")] = rng.uniform(0, 1.2, 400)
+    ty = (t[:, FEATURES.index("width_ratio")] < 0.4).astype(float)
+    model = fit_pair_model(t, ty, features=FEATURES)
+    assert model.uses_width and ((model.prob(t) > 0.5) == (ty > 0.5)).mean() > 0.95
+    model.save(tmp_path / "w.json")
+    assert load_pair_model(tmp_path / "w.json").uses_width
+    base = load_pair_model(DEFAULT_PAIR_MODEL)  # fit before the width ratio: 11 weights
+    assert not base.uses_width and len(base.weights) == 11
+    assert np.allclose(base.prob(x), base.prob(np.c_[x[:, :-1], np.zeros(len(x))]))

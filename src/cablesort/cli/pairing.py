@@ -14,6 +14,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="model file to write (JSON)")
     p.add_argument("--limit", type=int, default=None, help="at most N images per folder")
     p.add_argument("--l2", type=float, default=1e-3, help="weight penalty (default 1e-3)")
+    p.add_argument(
+        "--width",
+        action="store_true",
+        help="add the arms' width ratio to the features (the shipped model has it not)",
+    )
     p.set_defaults(func=run)
 
 
@@ -22,7 +27,7 @@ def run(a: argparse.Namespace) -> None:
 
     from cablesort import __version__
     from cablesort.errors import CableSortError
-    from cablesort.structure.pairing import fit_pair_model
+    from cablesort.structure.pairing import BASE_FEATURES, FEATURES, fit_pair_model
     from cablesort.structure.pairing_fit import samples_from_dataset
 
     xs, ys, sets = [], [], []
@@ -33,7 +38,11 @@ def run(a: argparse.Namespace) -> None:
         sets.append(rec | {"pairs": len(y), "one_cable": int(y.sum())})
     try:
         model = fit_pair_model(
-            np.concatenate(xs), np.concatenate(ys), a.l2, {"sets": sets, "cablesort": __version__}
+            np.concatenate(xs),
+            np.concatenate(ys),
+            a.l2,
+            {"sets": sets, "cablesort": __version__},
+            FEATURES if a.width else BASE_FEATURES,
         )
     except ValueError as e:
         raise CableSortError(str(e)) from None

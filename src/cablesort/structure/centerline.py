@@ -26,6 +26,7 @@ __all__ = [
     "trace_skeleton",
     "skeleton_junctions",
     "skeleton_width",
+    "skeleton_width_dist",
     "half_thickness",
     "skeleton_ends",
     "prune_free_ends",
@@ -276,6 +277,13 @@ def skeleton_junctions(skel: np.ndarray, radius: float) -> np.ndarray:
 def skeleton_width(part: np.ndarray) -> tuple[np.ndarray, float]:
     """Skeleton (H, W) bool of a mask part and the part's width, px: twice the median distance
     from the skeleton to the background, less one (1.0 for an empty skeleton)."""
+    skel, width, _ = skeleton_width_dist(part)
+    return skel, width
+
+
+def skeleton_width_dist(part: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """:func:`skeleton_width` and the part's distance to the background (H, W) float32, px
+    (OpenCV's 5 x 5 L2; the crop's border counts as background)."""
     from skimage.morphology import skeletonize
 
     # a zero border: a part filling its crop (at the image edge) still has background
@@ -283,7 +291,8 @@ def skeleton_width(part: np.ndarray) -> tuple[np.ndarray, float]:
     dist = cv2.distanceTransform(padded, cv2.DIST_L2, 5)[1:-1, 1:-1]
     skel = skeletonize(part)
     sk = np.argwhere(skel)
-    return skel, float(2 * np.median(dist[sk[:, 0], sk[:, 1]]) - 1) if len(sk) else 1.0
+    width = float(2 * np.median(dist[sk[:, 0], sk[:, 1]]) - 1) if len(sk) else 1.0
+    return skel, width, dist
 
 
 def _bbox_crop(mask: np.ndarray) -> np.ndarray | None:

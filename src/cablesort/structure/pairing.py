@@ -13,7 +13,9 @@ Features of a pair of arms i, j (outward unit tangents t, starts p, px; width w 
 arms' mean direction, in widths), ``gap`` (|p_i - p_j| in widths), ``colour`` (distance of the
 arms' mean colours; 0 without an image), ``arms`` (arms of the junction), ``excess_i`` and
 ``excess_j`` (how much more the pair bends than the straightest partner each arm has, rad),
-``width`` (px; recorded, not used by the model).
+``width`` (px; recorded, not used by the model), ``width_ratio`` (|log(w_i / w_j)| of the two
+arms' own widths near the junction, 0 = alike or not measured; since 0.20.0: models fit before
+it, on the first eight features, still load and give what they gave).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = [
+    "BASE_FEATURES",
     "FEATURES",
     "PairModel",
     "DEFAULT_PAIR_MODEL",
@@ -36,7 +39,19 @@ __all__ = [
     "line_offset",
 ]
 
-FEATURES = ("bend", "offset", "gap", "colour", "arms", "excess_i", "excess_j", "width")
+FEATURES = (
+    "bend",
+    "offset",
+    "gap",
+    "colour",
+    "arms",
+    "excess_i",
+    "excess_j",
+    "width",
+    "width_ratio",
+)
+BASE_FEATURES = FEATURES[:8]
+"""The features of models fit before ``width_ratio`` existed (11 weights)."""
 DEFAULT_PAIR_MODEL = Path(__file__).resolve().parents[1] / "models" / "pairing.json"
 COLOUR_SCALE = 30.0  # the chain merge's colour threshold: the colour feature in its units
 
@@ -51,6 +66,7 @@ def pair_features(
     arms: list[tuple[int, np.ndarray, np.ndarray]],
     colours: list[np.ndarray] | None,
     width: float,
+    widths: list[float] | None = None,
 ) -> tuple[list[tuple[int, int]], np.ndarray]:
     """Every pair (i < j) of one junction's arms and its features.
 
@@ -58,6 +74,7 @@ def pair_features(
         arms: (branch label, start (col, row) px, unit outward tangent) per arm.
         colours: Mean colour (3,) per arm, or None (the colour feature is then 0).
         width: Mask width, px.
+        widths: Each arm's own width near the junction, px, or None (``width_ratio`` 0).
 
     Returns:
         The pairs and their features, (m, len(FEATURES)).
@@ -78,63 +95,77 @@ def pair_features(
             nm = float(np.linalg.norm(mean))
             off = line_offset(pa, mean / nm, pb) / w if nm > 1e-9 else 5.0
             col = 0.0 if colours is None else float(np.linalg.norm(colours[i] - colours[j]))
+            wr = 0.0
+            if widths is not None:
+                wr = abs(float(np.log(max(widths[i], 1.0) / max(widths[j], 1.0))))
             b = float(bend[i, j])
             pairs.append((i, j))
-            rows.append(
-                [b, off, float(np.linalg.norm(pa - pb)) / w, col, na, b - best[i], b - best[j], w]
-            )
+            gap = float(np.linalg.norm(pa - pb)) / w
+            rows.append([b, off, gap, col, na, b - best[i], b - best[j], w, wr])
     return pairs, np.array(rows, float)
 
 
-def design(x: np.ndarray) -> np.ndarray:
+def design(x: np.ndarray, width_ratio: bool = False) -> np.ndarray:
     """The model's inputs (m, 11) from features (m, len(FEATURES)): a constant, the bend and its
     square, offset and gap (capped at 5 and 10 widths), colour in units of 30 (capped at 80) and
-    whether it passes 30, the arm count (capped at 8), both excesses and their product."""
-    bend, off, gap, col, na, ei, ej, _ = x.T
-    return np.column_stack(
-        [
-            np.ones(len(x)),
-            bend,
-            bend**2,
-            np.minimum(off, 5.0),
-            np.minimum(gap, 10.0),
-            np.minimum(col, 80.0) / COLOUR_SCALE,
-            col > COLOUR_SCALE,
-            np.minimum(na, 8.0),
-            ei,
-            ej,
-            ei * ej,
-        ]
-    )
+    whether it passes 30, the arm count (capped at 8), both excesses and their product; with
+    ``width_ratio`` a twelfth, the width ratio (capped at 1.5: 4.5 times as wide)."""
+    bend, off, gap, col, na, ei, ej = x.T[:7]
+    cols = [
+        np.ones(len(x)),
+        bend,
+        bend**2,
+        np.minimum(off, 5.0),
+        np.minimum(gap, 10.0),
+        np.minimum(col, 80.0) / COLOUR_SCALE,
+        col > COLOUR_SCALE,
+        np.minimum(na, 8.0),
+        ei,
+        ej,
+        ei * ej,
+    ]
+    if width_ratio:
+        cols.append(np.minimum(x[:, FEATURES.index("width_ratio")], 1.5))
+    return np.column_stack(cols)
 
 
 @dataclass(frozen=True)
 class PairModel:
-    """Logistic weights over :func:`design` and where they came from."""
+    """Logistic weights over :func:`design`, the features they were fit on (:data:`FEATURES`,
+    or :data:`BASE_FEATURES` for a model without ``width_ratio``) and where they came from."""
 
     weights: tuple[float, ...]
     meta: dict
+    features: tuple[str, ...] = FEATURES
+
+    @property
+    def uses_width(self) -> bool:
+        """Whether the arms' width ratio is one of the model's inputs."""
+        return "width_ratio" in self.features
 
     def prob(self, x: np.ndarray) -> np.ndarray:
         """P(one cable) (m,) for features (m, len(FEATURES))."""
         if not len(x):
             return np.zeros(0)
-        return 1.0 / (1.0 + np.exp(-(design(x) @ np.asarray(self.weights))))
+        a = design(x, self.uses_width)
+        return 1.0 / (1.0 + np.exp(-(a @ np.asarray(self.weights))))
 
     def save(self, path: str | Path) -> None:
         """Write as JSON (weights, feature names, ``meta``)."""
-        Path(path).write_text(
-            json.dumps(
-                {"features": list(FEATURES), "weights": list(self.weights), "meta": self.meta},
-                indent=1,
-            )
-            + "\n"
-        )
+        d = {"features": list(self.features), "weights": list(self.weights), "meta": self.meta}
+        Path(path).write_text(json.dumps(d, indent=1) + "\n")
 
 
-def fit_pair_model(x: np.ndarray, y: np.ndarray, l2: float = 1e-3, meta: dict | None = None):
+def fit_pair_model(
+    x: np.ndarray,
+    y: np.ndarray,
+    l2: float = 1e-3,
+    meta: dict | None = None,
+    features: tuple[str, ...] = BASE_FEATURES,
+):
     """Fit the logistic model (mean log-loss plus ``l2`` times the squared weights, the constant
-    free) to features (m, len(FEATURES)) and labels (m,) 1 = one cable.
+    free) to features (m, len(FEATURES)) and labels (m,) 1 = one cable; ``features``
+    :data:`BASE_FEATURES` leaves the width ratio out.
 
     Raises:
         ValueError: no samples, or only one class.
@@ -144,7 +175,8 @@ def fit_pair_model(x: np.ndarray, y: np.ndarray, l2: float = 1e-3, meta: dict | 
     y = np.asarray(y, float)
     if not len(y) or y.min() == y.max():
         raise ValueError("pairing: need arm pairs of both kinds (one cable and two) to fit")
-    a = design(np.asarray(x, float))
+    features = tuple(features)
+    a = design(np.asarray(x, float), "width_ratio" in features)
     reg = np.r_[0.0, np.ones(a.shape[1] - 1)]
 
     def loss(w: np.ndarray) -> tuple[float, np.ndarray]:
@@ -154,7 +186,8 @@ def fit_pair_model(x: np.ndarray, y: np.ndarray, l2: float = 1e-3, meta: dict | 
         return float(f), a.T @ (p - y) / len(y) + 2 * l2 * reg * w
 
     res = minimize(loss, np.zeros(a.shape[1]), jac=True, method="L-BFGS-B")
-    return PairModel(tuple(float(v) for v in res.x), dict(meta or {}, l2=l2, n_pairs=len(y)))
+    w = tuple(float(v) for v in res.x)
+    return PairModel(w, dict(meta or {}, l2=l2, n_pairs=len(y)), features)
 
 
 @lru_cache(maxsize=8)
@@ -171,6 +204,7 @@ def load_pair_model(path: str | Path = DEFAULT_PAIR_MODEL) -> PairModel:
         d = json.loads(p.read_text())
     except (OSError, ValueError) as e:
         raise SpecError("pair_model", f"cannot read {p}: {e}") from None
-    if d.get("features") != list(FEATURES) or len(d.get("weights", ())) != 11:
+    feats, n = d.get("features"), len(d.get("weights", ()))
+    if (feats, n) not in ((list(FEATURES), 12), (list(BASE_FEATURES), 11)):
         raise SpecError("pair_model", f"{p} is not a pairing model for features {FEATURES}")
-    return PairModel(tuple(float(v) for v in d["weights"]), d.get("meta", {}))
+    return PairModel(tuple(float(v) for v in d["weights"]), d.get("meta", {}), tuple(feats))

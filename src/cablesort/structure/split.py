@@ -30,7 +30,7 @@ from cablesort.structure.centerline import (
     junction_radius,
     skeleton_ends,
     skeleton_junctions,
-    skeleton_width,
+    skeleton_width_dist,
 )
 from cablesort.structure.pairing import (
     DEFAULT_PAIR_MODEL,
@@ -184,11 +184,10 @@ def split_at_junctions(
     g = _graph(mask, cfg)
     if g is None:
         return [mask]
-    (r0, r1, c0, c1), crop, width, radius, inside, branches, tips = g
+    (r0, r1, c0, c1), crop, width, radius, inside, branches, tips, dist = g
     col = None if colour is None else colour[r0:r1, c0:c1]
-    roots, bridges = _pair_arms(
-        branches, inside, width, radius, cfg, tips, _spurs(branches, crop, tips, width, cfg), col
-    )
+    spur = _spurs(branches, dist, tips, width, cfg)
+    roots, bridges = _pair_arms(branches, inside, width, radius, cfg, tips, spur, col, dist)
     parts, _ = _label8(crop)
     cables_in = _cables_per_part(branches, roots, parts, cfg.min_chain_widths * max(width, 2.0))
     cables = [c for cs in cables_in.values() if len(cs) >= 2 for c in cs]
@@ -210,23 +209,18 @@ def split_at_junctions(
     return out if len(out) > 1 else [mask]
 
 
-def _graph(
-    mask: np.ndarray, cfg: SplitCfg
-) -> (
-    tuple[tuple[int, int, int, int], np.ndarray, float, float, np.ndarray, np.ndarray, np.ndarray]
-    | None
-):
+def _graph(mask: np.ndarray, cfg: SplitCfg) -> tuple | None:
     """The skeleton graph of one mask, on its crop: box (r0, r1, c0, c1), the crop with small
     holes filled, width and junction radius (px), the junction discs (bool), branch labels 1..n
-    (the skeleton minus the discs) and free ends per label (n + 1,); None when the skeleton has
-    no junction with two or more branches."""
+    (the skeleton minus the discs), free ends per label (n + 1,) and the crop's distance to
+    the background (px); None when the skeleton has no junction with two or more branches."""
     if mask.sum() < 30:
         return None
     rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
     r0, c0 = max(rows[0] - 2, 0), max(cols[0] - 2, 0)
     r1, c1 = min(rows[-1] + 3, mask.shape[0]), min(cols[-1] + 3, mask.shape[1])
     crop = _fill_small_holes(mask[r0:r1, c0:c1], cfg.max_hole_area)
-    skel, width = skeleton_width(crop)
+    skel, width, dist = skeleton_width_dist(crop)
     if skel.sum() < 4:
         return None
     radius = junction_radius(width)
@@ -241,7 +235,7 @@ def _graph(
     if n < 2:
         return None
     tips = np.bincount(branches[skeleton_ends(skel) & (branches > 0)], minlength=n + 1)
-    return (r0, r1, c0, c1), crop, width, radius, inside, branches, tips
+    return (r0, r1, c0, c1), crop, width, radius, inside, branches, tips, dist
 
 
 def junction_pair_samples(
@@ -272,8 +266,8 @@ def junction_pair_samples(
         g = _graph(pieces == k, cfg)
         if g is None:
             continue
-        (r0, r1, c0, c1), crop, width, _, inside, branches, tips = g
-        spur = _spurs(branches, crop, tips, width, cfg)
+        (r0, r1, c0, c1), crop, width, _, inside, branches, tips, dist = g
+        spur = _spurs(branches, dist, tips, width, cfg)
         members = _members(branches)
         label = np.zeros(len(members), np.int64)  # the true cable under most of each branch
         t = truth[r0:r1, c0:c1]
@@ -287,7 +281,8 @@ def junction_pair_samples(
         for r in range(1, n_regions + 1):
             arms = [a for a in _arms(branches, regions == r, reach) if not spur[a[0]]]
             ac = None if col is None else [_arm_colour(members, a, col, 2 * reach) for a in arms]
-            pairs, x = pair_features(arms, ac, width)
+            aw = [_arm_width(members, a, dist, 2 * reach) for a in arms]
+            pairs, x = pair_features(arms, ac, width, aw)
             if not pairs:
                 continue
             la = [label[a[0]] for a in arms]
@@ -305,6 +300,7 @@ def _pair_arms(
     tips: np.ndarray,
     spur: np.ndarray,
     colour: np.ndarray | None = None,
+    dist: np.ndarray | None = None,
 ) -> tuple[np.ndarray, list[tuple[int, np.ndarray, np.ndarray]]]:
     """Join skeleton branches through each junction region where one cable goes on.
 
@@ -317,6 +313,8 @@ def _pair_arms(
         tips: (n + 1,) free skeleton ends per branch label.
         spur: (n + 1,) bool, the branches that are spurs of a filled loop (:func:`_spurs`).
         colour: (h, w, 3) float image colour (``cfg.max_colour_dist``), or None.
+        dist: (h, w) distance to the background, px, for the arms' widths when the pairing
+            model uses them (:attr:`cablesort.structure.pairing.PairModel.uses_width`).
 
     Returns:
         roots: (n + 1,) chain id per branch label (index 0 unused).
@@ -352,7 +350,12 @@ def _pair_arms(
                 members = _members(branches)
             ac = [_arm_colour(members, a, colour, 2 * reach) for a in arms]
         if model is not None and not bend:  # the learned test, most probable pair first
-            idx, x = pair_features(arms, ac, width)
+            aw = None
+            if model.uses_width and dist is not None:
+                if members is None:
+                    members = _members(branches)
+                aw = [_arm_width(members, a, dist, 2 * reach) for a in arms]
+            idx, x = pair_features(arms, ac, width, aw)
             prob = model.prob(x)
             for k in np.argsort(-prob, kind="stable"):
                 i, j = idx[k]
@@ -435,8 +438,24 @@ def _arm_colour(
     return colour[r[near], c[near]].mean(axis=0)
 
 
+def _arm_width(
+    members: list[tuple[np.ndarray, np.ndarray]],
+    arm: tuple[int, np.ndarray, np.ndarray],
+    dist: np.ndarray,
+    reach: float,
+) -> float:
+    """An arm's own width near its junction, px: twice the median distance to the background
+    of its skeleton pixels within ``reach`` px of its start, less one (as the mask's width)."""
+    b, p, _ = arm
+    r, c = members[b]
+    near = (c - p[0]) ** 2 + (r - p[1]) ** 2 <= reach**2
+    if not near.any():
+        near = np.ones(len(r), bool)
+    return float(2 * np.median(dist[r[near], c[near]]) - 1) if len(r) else 1.0
+
+
 def _spurs(
-    branches: np.ndarray, crop: np.ndarray, tips: np.ndarray, width: float, cfg: SplitCfg
+    branches: np.ndarray, dist: np.ndarray, tips: np.ndarray, width: float, cfg: SplitCfg
 ) -> np.ndarray:
     """(n + 1,) bool per branch label: short branches (at most ``cfg.spur_widths`` widths)
     ending free in a blob thicker than the cable (the mask reaches at least 0.75 widths from
@@ -448,7 +467,6 @@ def _spurs(
     if not short.any():
         return short
     on = short[branches]  # the pixels of short free branches
-    dist = cv2.distanceTransform(np.pad(crop.astype(np.uint8), 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
     deep = np.zeros(n + 1, np.float32)
     np.maximum.at(deep, branches[on], dist[on])
     return short & (deep >= 0.75 * w)
