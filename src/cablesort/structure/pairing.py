@@ -3,7 +3,8 @@
 At a junction the skeleton's arms pair into cables (:mod:`cablesort.structure.split`). The hand
 rule pairs the straightest arms within 50° whose starts lie on one line and, given the image,
 whose colours agree. Here a logistic model gives each pair of arms a probability of being one
-cable from eight numbers the rule looks at too, and the arms pair greedily, most probable first,
+cable from seven numbers the rule looks at too (and, fit with ``cablesort pairing --width``, the
+arms' width ratio), and the arms pair greedily, most probable first,
 while it exceeds one half. It is fit on the true masks of the training range
 (:func:`cablesort.structure.pairing_fit.samples_from_dataset`, ``cablesort pairing``): a
 junction's arms carry the label of the true cable their skeleton lies on.
@@ -14,8 +15,8 @@ arms' mean direction, in widths), ``gap`` (|p_i - p_j| in widths), ``colour`` (d
 arms' mean colours; 0 without an image), ``arms`` (arms of the junction), ``excess_i`` and
 ``excess_j`` (how much more the pair bends than the straightest partner each arm has, rad),
 ``width`` (px; recorded, not used by the model), ``width_ratio`` (|log(w_i / w_j)| of the two
-arms' own widths near the junction, 0 = alike or not measured; since 0.20.0: models fit before
-it, on the first eight features, still load and give what they gave).
+arms' own widths near the junction, 0 = alike or not measured; since 0.20.0, used only by models
+fit with it: the shipped model and those fit before it have the first eight features).
 """
 
 from __future__ import annotations
