@@ -26,6 +26,11 @@ def test_the_report_of_the_committed_results(tmp_path):
     real = json.loads((RESULTS / "real" / "real.fastseg_geo.json").read_text())["S1"]
     assert "## Real photos" in text and f"{real['grouping_miou']:.3f}" in text
     assert "0.82" in text  # the paper's eagle-claw grasp rate sits beside ours
+    speed = json.loads((RESULTS / "seg-speed" / "classic-val" / "seg_speed.json").read_text())
+    geo = speed["models"]["fastseg+geo"]
+    assert (
+        "## Segmentation speed" in text and f"| fastseg+geo | {geo['ms_per_image']:.1f} |" in text
+    )
     # each summary's environment, or that it did not record one
     assert "| `table4.summary.json` | not recorded |" in text
     env = json.loads((RESULTS / "real" / "real.fastseg_geo.json").read_text())["environment"]

@@ -3,12 +3,12 @@ HTML report.
 
 It reads the benches' summaries (``table1*.summary.json``, ``table2.summary.json``,
 ``table3*.summary.json``, ``table4.summary.json``, ``table4.episodes.summary.json``,
-``robustness.*.json``, ``[real/]real.*.json``, ``sim_speed*.json``), their row files for the
-failure chart and the force traces, and the pictures in ``DIR/fig3`` and ``DIR/fig4``. Each
-table puts the paper's numbers beside ours with 95 % Wilson intervals. The Markdown links its
-pictures from ``<out stem>_assets/``; the HTML carries them inline (base64), so it can be
-mailed as one file. Nothing is recomputed: a report of a results folder says what its files
-say.
+``robustness.*.json``, ``[real/]real.*.json``, ``sim_speed*.json``, ``[*/[*/]]seg_speed.json``),
+their row files for the failure chart and the force traces, and the pictures in ``DIR/fig3``
+and ``DIR/fig4``. Each table puts the paper's numbers beside ours with 95 % Wilson intervals.
+The Markdown links its pictures from ``<out stem>_assets/``; the HTML carries them inline
+(base64), so it can be mailed as one file. Nothing is recomputed: a report of a results folder
+says what its files say.
 """
 
 from __future__ import annotations
@@ -495,6 +495,7 @@ def _speed(rep: Report, root: Path) -> None:
             by_kind.setdefault(" + ".join(sorted(variants)), []).append(wall)
         for kind, walls in sorted(by_kind.items()):
             jobs.append([f.name, kind, str(len(walls)), f"{statistics.median(walls):.1f}"])
+    _seg_speed(rep, root)
     if not files and not jobs:
         return
     rep.h("Simulation speed")
@@ -518,6 +519,37 @@ def _speed(rep: Report, root: Path) -> None:
                     str(r["n_scenes"]),
                 ]
                 for r in s.get("rows", [])
+            ],
+        )
+
+
+def _seg_speed(rep: Report, root: Path) -> None:
+    """``seg_speed.json`` files (``cablesort bench seg-speed``) here and two folders down."""
+    files = [
+        f
+        for pat in ("seg_speed.json", "*/seg_speed.json", "*/*/seg_speed.json")
+        for f in sorted(root.glob(pat))
+    ]
+    if not files:
+        return
+    rep.h("Segmentation speed")
+    for f in files:
+        s = _load(f) or {}
+        shape = s.get("image_shape") or ["?", "?"]
+        rep.p(
+            f"`{f.relative_to(root)}`: {s.get('n_images', '?')} images ({shape[1]}x{shape[0]}), "
+            f"median of {s.get('rounds', '?')} rounds, {s.get('hardware', '?')}:"
+        )
+        rep.table(
+            ["model", "ms per image", "FPS", "stages, ms per image"],
+            [
+                [
+                    m,
+                    f"{r['ms_per_image']:.1f}",
+                    f"{r['fps']:.2f}",
+                    ", ".join(f"{k} {v:.1f}" for k, v in r.get("stages", {}).items()),
+                ]
+                for m, r in s.get("models", {}).items()
             ],
         )
 
