@@ -123,3 +123,27 @@ def test_arm_widths_tell_a_thin_cable_from_a_thick_one_at_their_crossing(tmp_pat
     base = load_pair_model(DEFAULT_PAIR_MODEL)  # fit before the width ratio: 11 weights
     assert not base.uses_width and len(base.weights) == 11
     assert np.allclose(base.prob(x), base.prob(np.c_[x[:, :-1], np.zeros(len(x))]))
+
+
+def test_a_pairing_file_of_your_own_reaches_geo_and_chains(tmp_path):
+    from cablesort.perception.segmenter import get_segmenter
+
+    rng = np.random.default_rng(2)
+    x = np.zeros((300, len(FEATURES)))
+    x[:, FEATURES.index("bend")] = rng.uniform(0, np.pi, 300)
+    x[:, FEATURES.index("width_ratio")] = rng.uniform(0, 1.0, 300)
+    y = ((x[:, 0] < 0.6) & (x[:, FEATURES.index("width_ratio")] < 0.4)).astype(float)
+    fit_pair_model(x, y, features=FEATURES).save(tmp_path / "mine.json")
+    seg = get_segmenter("classical+geo+chains", pair_model=str(tmp_path / "mine.json"))
+    assert seg.cfg.split.pair_model == str(tmp_path / "mine.json")  # +chains
+    assert seg.inner.cfg.split.pair_model == str(tmp_path / "mine.json")  # +geo
+    img = np.zeros((120, 160, 3), np.uint8)
+    cv2.line(img, (10, 20), (150, 100), (200, 60, 60), 7)
+    cv2.line(img, (10, 100), (150, 20), (200, 60, 60), 3)
+    assert isinstance(seg.predict(img), list)
+    assert get_segmenter("classical+geo", pair_model="rule").cfg.split.pair_model is None
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(SpecError, match="^pair_model: .*bad.json"):
+        get_segmenter("classical+geo", pair_model=str(tmp_path / "bad.json"))
+    with pytest.raises(SpecError, match="^--pair-model: only \\+geo and \\+chains"):
+        get_segmenter("classical", pair_model=str(tmp_path / "mine.json"))

@@ -15,6 +15,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("images", nargs="+", help="image files (any size; unreadable ones are skipped)")
     add_out(p, None)
     add_model(p, "fastseg")
+    p.add_argument(
+        "--pair-model",
+        default=None,
+        help="junction pairing of +geo / +chains: a model file (cablesort pairing) or 'rule' "
+        "(default: the shipped one)",
+    )
     p.set_defaults(func=run)
 
 
@@ -45,7 +51,7 @@ def run(a: argparse.Namespace) -> None:
     from cablesort.perception.segmenter import get_segmenter
     from cablesort.viz import overlay_instances
 
-    seg = get_segmenter(a.model, a.checkpoint)
+    seg = get_segmenter(a.model, a.checkpoint, a.pair_model)
     out = ensure_writable_dir(a.out)
     failed = 0
     for path, stem in zip(a.images, output_stems(a.images), strict=True):

@@ -348,14 +348,19 @@ def _load_builtin() -> None:
             importlib.import_module(mod)
 
 
-def get_segmenter(name: str, checkpoint: str | Path | None = None) -> Segmenter:
+def get_segmenter(
+    name: str, checkpoint: str | Path | None = None, pair_model: str | None = None
+) -> Segmenter:
     """Build a registered segmenter; ``<name>+split`` wraps it in :class:`JunctionSplit`,
     ``<name>+geo`` in :class:`GeometricMerge`, ``<name>+chains`` in :class:`ChainSplit`,
     ``<name>+edge`` in :class:`EdgeSnap` (see
-    :data:`WRAPPERS`); several suffixes apply left to right.
+    :data:`WRAPPERS`); several suffixes apply left to right. ``pair_model``: the junction pairing
+    of ``+geo`` and ``+chains`` (a model file written by ``cablesort pairing``, or ``"rule"`` for
+    the hand rule; None: the shipped one).
 
     Raises:
-        SpecError: unknown name (listing the valid ones) or a missing checkpoint.
+        SpecError: unknown name (listing the valid ones), a missing checkpoint, or a pairing
+            model that cannot be read or is given without ``+geo`` or ``+chains``.
     """
     _load_builtin()
     base, *suffixes = name.split("+")
@@ -377,7 +382,26 @@ def get_segmenter(name: str, checkpoint: str | Path | None = None) -> Segmenter:
     from cablesort.perception.heap import keep_freed_heap
 
     keep_freed_heap()  # CPU inference: no page faults for each image's feature maps
+    cont = None
+    if pair_model is not None:
+        from cablesort.structure.continuation import ContinuationCfg
+        from cablesort.structure.pairing import load_pair_model
+        from cablesort.structure.split import SplitCfg
+
+        if not {"geo", "chains"} & set(suffixes):
+            raise SpecError(
+                "--pair-model", f"only +geo and +chains pair arms; {name!r} has neither"
+            )
+        if pair_model != "rule":
+            load_pair_model(pair_model)  # a clear error now, not at the first image
+        cont = ContinuationCfg(
+            split=SplitCfg(pair_model=None if pair_model == "rule" else pair_model)
+        )
     seg = _REGISTRY[base](Path(checkpoint) if checkpoint else None)
     for suffix in suffixes:
-        seg = WRAPPERS[suffix](seg)
+        seg = (
+            WRAPPERS[suffix](seg, cont)
+            if cont is not None and suffix in ("geo", "chains")
+            else WRAPPERS[suffix](seg)
+        )
     return seg
