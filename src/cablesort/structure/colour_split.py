@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from cablesort.structure.centerline import half_thickness
-from cablesort.structure.continuation import ContinuationCfg, image_lab
+from cablesort.structure.continuation import ContinuationCfg, _mask_box, image_lab
 from cablesort.structure.shape import length_in_widths
 
 __all__ = ["split_by_colour", "colour_centres"]
@@ -74,11 +74,10 @@ def split_by_colour(
     kernel = np.ones((3, 3), np.uint8)
     for m in masks:
         out.append([m])
-        rows = np.flatnonzero(m.any(axis=1))
-        if not len(rows):
+        box = _mask_box(m)
+        if box is None:
             continue
-        cols = np.flatnonzero(m[rows[0] : rows[-1] + 1].any(axis=0))
-        r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        r0, r1, c0, c1 = box
         mc = m[r0:r1, c0:c1]
         if mc.sum() < 2 * min_area:
             continue

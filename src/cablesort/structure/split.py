@@ -430,12 +430,23 @@ def _arm_colour(
 ) -> np.ndarray:
     """Mean colour (3,) of an arm's skeleton pixels within ``reach`` px of its start (twice
     the tangent's reach: further out, less of the crossing's shade)."""
+    r, c = _arm_pixels(members, arm, reach)
+    return colour[r, c].mean(axis=0)
+
+
+def _arm_pixels(
+    members: list[tuple[np.ndarray, np.ndarray]],
+    arm: tuple[int, np.ndarray, np.ndarray],
+    reach: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of an arm's skeleton pixels within ``reach`` px of its start (all of its
+    branch's, should none be)."""
     b, p, _ = arm
     r, c = members[b]
     near = (c - p[0]) ** 2 + (r - p[1]) ** 2 <= reach**2
     if not near.any():  # cannot happen for an arm (it starts on its branch); be safe
-        near = np.ones(len(r), bool)
-    return colour[r[near], c[near]].mean(axis=0)
+        return r, c
+    return r[near], c[near]
 
 
 def _arm_width(
@@ -446,12 +457,8 @@ def _arm_width(
 ) -> float:
     """An arm's own width near its junction, px: twice the median distance to the background
     of its skeleton pixels within ``reach`` px of its start, less one (as the mask's width)."""
-    b, p, _ = arm
-    r, c = members[b]
-    near = (c - p[0]) ** 2 + (r - p[1]) ** 2 <= reach**2
-    if not near.any():
-        near = np.ones(len(r), bool)
-    return float(2 * np.median(dist[r[near], c[near]]) - 1) if len(r) else 1.0
+    r, c = _arm_pixels(members, arm, reach)
+    return float(2 * np.median(dist[r, c]) - 1) if len(r) else 1.0
 
 
 def _spurs(
@@ -548,8 +555,8 @@ def _nearest_cable(
             if x0 >= x1 or y0 >= y1:
                 continue
             line = np.zeros((y1 - y0, x1 - x0), np.uint8)
-            a, b = (int(p0[0] - x0), int(p0[1] - y0)), (int(p1[0] - x0), int(p1[1] - y0))
-            cv2.line(line, a, b, 1, 1)
+            q0, q1 = (int(p0[0] - x0), int(p0[1] - y0)), (int(p1[0] - x0), int(p1[1] - y0))
+            cv2.line(line, q0, q1, 1, 1)
             sub = seeds[y0:y1, x0:x1]
             sub[(line > 0) & (sub == 0)] = k
     _, near = cv2.distanceTransformWithLabels(
