@@ -45,11 +45,18 @@ class _Wrap:
 
 
 def test_seg_speed_splits_time_into_stages(tmp_path, monkeypatch):
+    import json
+
     import imageio.v3 as iio
     import numpy as np
 
     import cablesort.perception.segmenter as S
-    from cablesort.bench.seg_speed import bench_seg_speed, format_seg_speed, stage_layers
+    from cablesort.bench.seg_speed import (
+        bench_seg_speed,
+        format_seg_speed,
+        pipeline_order,
+        stage_layers,
+    )
 
     seg = _Wrap(_Wrap(_Net(), "+geo"), "+chains")
     assert [s[0] for s in stage_layers(seg)] == ["network", "stub post", "+geo", "+chains"]
@@ -68,6 +75,18 @@ def test_seg_speed_splits_time_into_stages(tmp_path, monkeypatch):
     assert seg.inner.inner.calls == 1 + 2 * 3  # warm-up, then every image in both rounds
     assert "predict" not in vars(seg) and "raw" not in vars(seg.inner.inner)  # timers removed
     assert (tmp_path / "seg_speed.json").is_file() and "stub+geo+chains" in format_seg_speed(r)
+    # the file stores stages by key; the table lists them as the image passes them
+    line = next(x for x in format_seg_speed(r).splitlines() if x.startswith("stub+geo+chains"))
+    stages = line[len("stub+geo+chains") :]  # past the model name
+    pos = [stages.index(f"{k} ") for k in ("network", "stub post", "+geo", "+chains")]
+    assert pos == sorted(pos)
+    stored = json.loads((tmp_path / "seg_speed.json").read_text())["models"]["stub+geo+chains"]
+    assert [k for k, _ in pipeline_order("stub+geo+chains", stored["stages"])] == [
+        "network",
+        "stub post",
+        "+geo",
+        "+chains",
+    ]
 
 
 def test_seg_speed_refuses_an_empty_folder(tmp_path):

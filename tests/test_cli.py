@@ -113,3 +113,20 @@ def test_bench_robustness_needs_data_and_known_changes(tmp_path, capsys):
     assert rc == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and err.startswith("cablesort: error: --perturb: unknown ['fog']")
+
+
+@pytest.mark.parametrize(
+    "model, flags, msg",
+    [
+        ("yolov8-seg", ["--photo-aug"], "--photo-aug: fastseg only (not yolov8-seg)"),
+        ("yolov8-seg", ["--val-every", "50"], "--val-every: fastseg, mask2former only"),
+        ("mask2former", ["--epochs", "3"], "--epochs: yolov8-seg only (not mask2former)"),
+        ("fastseg", ["--mask-ratio", "4"], "--mask-ratio: yolov8-seg only (not fastseg)"),
+    ],
+)
+def test_train_refuses_an_option_its_model_does_not_take(tmp_path, capsys, model, flags, msg):
+    # before any data is read or any model built: the folder need not even exist
+    args = ["train", "--model", model, "--data", str(tmp_path / "none"), "--out", str(tmp_path)]
+    assert main([*args, *flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert msg in err and len(err.splitlines()) == 1

@@ -525,6 +525,8 @@ def _speed(rep: Report, root: Path) -> None:
 
 def _seg_speed(rep: Report, root: Path) -> None:
     """``seg_speed.json`` files (``cablesort bench seg-speed``) here and two folders down."""
+    from cablesort.bench.seg_speed import pipeline_order
+
     files = [
         f
         for pat in ("seg_speed.json", "*/seg_speed.json", "*/*/seg_speed.json")
@@ -547,7 +549,7 @@ def _seg_speed(rep: Report, root: Path) -> None:
                     m,
                     f"{r['ms_per_image']:.1f}",
                     f"{r['fps']:.2f}",
-                    ", ".join(f"{k} {v:.1f}" for k, v in r.get("stages", {}).items()),
+                    ", ".join(f"{k} {v:.1f}" for k, v in pipeline_order(m, r.get("stages", {}))),
                 ]
                 for m, r in s.get("models", {}).items()
             ],

@@ -22,7 +22,7 @@ from cablesort.bench.environment import environment, hardware, torch_threads
 from cablesort.errors import SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb
 
-__all__ = ["bench_seg_speed", "format_seg_speed", "stage_layers"]
+__all__ = ["bench_seg_speed", "format_seg_speed", "pipeline_order", "stage_layers"]
 
 
 def stage_layers(seg: Any) -> list[tuple[str, Any, str]]:
@@ -157,6 +157,16 @@ def bench_seg_speed(
     return result
 
 
+def pipeline_order(model: str, stages: dict[str, float]) -> list[tuple[str, float]]:
+    """A model's stages in the order its image passes them: ``network`` first, then its own
+    post-processing (or its one stage), then each ``+suffix`` in the order of the model's name
+    (``seg_speed.json`` stores them by key)."""
+    suffixes = ["+" + s for s in model.split("+")[1:]]
+    first = [k for k in stages if k == "network"]
+    inner = [k for k in stages if k != "network" and k not in suffixes]
+    return [(k, stages[k]) for k in first + inner + [s for s in suffixes if s in stages]]
+
+
 def format_seg_speed(r: dict[str, Any]) -> str:
     """A table: ms per image and FPS per model, then each stage's ms."""
     h, w = r["image_shape"]
@@ -166,6 +176,6 @@ def format_seg_speed(r: dict[str, Any]) -> str:
         f"{'model':<24} {'ms/img':>7} {'FPS':>6}  stages (ms/img)",
     ]
     for m, s in r["models"].items():
-        stages = ", ".join(f"{k} {v:.1f}" for k, v in s["stages"].items())
+        stages = ", ".join(f"{k} {v:.1f}" for k, v in pipeline_order(m, s["stages"]))
         lines.append(f"{m:<24} {s['ms_per_image']:>7.1f} {s['fps']:>6.2f}  {stages}")
     return "\n".join(lines)

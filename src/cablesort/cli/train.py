@@ -9,6 +9,27 @@ from cablesort.errors import CableSortError
 
 TRAINABLE = ["fastseg", "mask2former", "yolov8-seg"]
 
+_STEPPED = ("fastseg", "mask2former")
+ONLY_FOR: dict[str, tuple[str, ...]] = {
+    "data_weights": _STEPPED,
+    "steps": _STEPPED,
+    "val_every": _STEPPED,
+    "threads": _STEPPED,
+    "epochs": ("yolov8-seg",),
+    "hours": ("yolov8-seg",),
+    "mask_ratio": ("yolov8-seg",),
+    "photo_aug": ("fastseg",),
+    "grey": ("fastseg",),
+    "defocus": ("fastseg",),
+    "zoom": ("fastseg",),
+    "deep_channels": ("fastseg",),
+    "refine": ("fastseg",),
+    "mono": ("fastseg",),
+    "fg_loss": ("fastseg",),
+}
+"""The options that only some models take (argparse ``dest`` -> models): any other model given
+one away from its default is a one-line error rather than an option silently ignored."""
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train a segmenter on a cablesort dataset (resumable)")
@@ -109,7 +130,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         choices=["dice", "lovasz"],
         help="fastseg: foreground loss beside cross-entropy (lovasz: IoU surrogate, fine-tuning)",
     )
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, only_for_defaults={d: p.get_default(d) for d in ONLY_FOR})
 
 
 def _run_yolo(a: argparse.Namespace) -> None:
@@ -155,7 +176,22 @@ def _model_cfg(a: argparse.Namespace):
     )
 
 
+def check_model_options(a: argparse.Namespace) -> None:
+    """Refuse an option that ``a.model`` does not take (:data:`ONLY_FOR`), set away from its
+    default.
+
+    Raises:
+        CableSortError: naming the option and the models that take it.
+    """
+    defaults = getattr(a, "only_for_defaults", {})
+    for dest, models in ONLY_FOR.items():
+        if a.model not in models and dest in defaults and getattr(a, dest) != defaults[dest]:
+            flag = "--" + dest.replace("_", "-")
+            raise CableSortError(f"{flag}: {', '.join(models)} only (not {a.model})")
+
+
 def run(a: argparse.Namespace) -> None:
+    check_model_options(a)
     if a.model == "yolov8-seg":
         _run_yolo(a)
         return
@@ -165,16 +201,12 @@ def run(a: argparse.Namespace) -> None:
     from cablesort.perception.trainers import make_adapter
 
     model_cfg = _model_cfg(a)
-    if a.fg_loss != "dice" and a.model != "fastseg":
-        raise CableSortError("--fg-loss: fastseg only")
-    if a.photo_aug and a.model != "fastseg":
-        raise CableSortError("--photo-aug: fastseg only")
-    if a.zoom != 1.0 and (a.model != "fastseg" or not 1.0 <= a.zoom <= 4.0):
-        raise CableSortError("--zoom: fastseg only, in [1, 4]")
+    if not 1.0 <= a.zoom <= 4.0:
+        raise CableSortError("--zoom: in [1, 4]")
     if a.grey != 0.1 and (not a.photo_aug or not 0.0 <= a.grey <= 1.0):
         raise CableSortError("--grey: with --photo-aug, in [0, 1]")
-    if a.defocus != 0.0 and (a.model != "fastseg" or not 0.0 <= a.defocus <= 1.0):
-        raise CableSortError("--defocus: fastseg only, in [0, 1]")
+    if not 0.0 <= a.defocus <= 1.0:
+        raise CableSortError("--defocus: in [0, 1]")
     if a.val_every < 1:
         raise CableSortError(f"--val-every: at least 1, got {a.val_every}")
     adapter = make_adapter(a.model, model_cfg, fg_loss=a.fg_loss)

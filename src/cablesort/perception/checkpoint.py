@@ -48,11 +48,16 @@ def read_checkpoint(
         raise SpecError(flag, f"{fail} {p}: {e}") from None
 
 
+def _is_run_state(ck: dict[str, Any]) -> bool:
+    """A training run's ``last.pt`` (it carries the optimiser's state), not a model file."""
+    return "opt" in ck
+
+
 def architecture(ck: dict[str, Any]) -> dict[str, Any] | None:
     """The architecture dict of a loaded checkpoint: a model checkpoint's ``cfg``, or a training
     run's ``last.pt``'s ``model_cfg`` (its ``cfg`` holds the training settings); None when the
     file records none (a ``last.pt`` from before runs recorded their architecture)."""
-    return ck.get("model_cfg") if "opt" in ck else ck.get("cfg")
+    return ck.get("model_cfg") if _is_run_state(ck) else ck.get("cfg")
 
 
 def load_checkpoint(
@@ -73,7 +78,7 @@ def load_checkpoint(
 
     def use(ck: dict[str, Any]) -> tuple[Any, torch.nn.Module, dict[str, Any]]:
         arch = architecture(ck)
-        if arch is None and "opt" in ck:
+        if arch is None and _is_run_state(ck):
             raise SpecError("--checkpoint", f"{path} is a run's last.pt without its architecture")
         cfg, net = build(arch)
         net.load_state_dict(ck["model"])
