@@ -131,6 +131,34 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_out(rb, "out/bench")
     rb.set_defaults(func=_robustness)
 
+    cp = bs.add_parser(
+        "compare", help="segmenters on the same images: metrics and paired bootstrap intervals"
+    )
+    cp.add_argument("--data", required=True, help="dataset folder (COCO annotations.json)")
+    cp.add_argument(
+        "--model",
+        nargs="+",
+        required=True,
+        help="segmenters (as in segment --model), the first the baseline of the differences",
+    )
+    cp.add_argument(
+        "--checkpoint",
+        nargs="+",
+        default=None,
+        help="one per --model ('shipped' for the shipped weights; default: all shipped)",
+    )
+    cp.add_argument(
+        "--perturb", default="clean", help="one image change (default clean; e.g. grey)"
+    )
+    cp.add_argument("--limit", type=int, default=None, help="at most N images")
+    cp.add_argument(
+        "--holdout", action="store_true", help="score the training hold-out of --data instead"
+    )
+    cp.add_argument("--boot", type=int, default=2000, help="bootstrap resamples (default 2000)")
+    cp.add_argument("--seed", type=int, default=0, help="seed of the resampling (default 0)")
+    add_out(cp, "out/bench")
+    cp.set_defaults(func=_compare)
+
     rl = bs.add_parser("real", help="a segmenter on real photos with instance label maps")
     rl.add_argument("--images", nargs="+", required=True, help="photo folder(s)")
     rl.add_argument(
@@ -332,6 +360,28 @@ def _robustness(a: argparse.Namespace) -> None:
     )
     print(format_robustness(summary))
     print(f"-> {a.out}/robustness.{a.model}{'.holdout' if a.holdout else ''}.json")
+
+
+def _compare(a: argparse.Namespace) -> None:
+    from cablesort.bench.compare import bench_compare, format_compare
+    from cablesort.errors import SpecError
+
+    cks = a.checkpoint or ["shipped"] * len(a.model)
+    if len(cks) != len(a.model):
+        raise SpecError("--checkpoint", f"one per --model: {len(a.model)} models, {len(cks)} given")
+    entries = [(m, None if c == "shipped" else c) for m, c in zip(a.model, cks, strict=True)]
+    r = bench_compare(
+        a.data,
+        entries,
+        a.out,
+        perturb=a.perturb,
+        limit=a.limit,
+        holdout=a.holdout,
+        n_boot=a.boot,
+        seed=a.seed,
+    )
+    print(format_compare(r))
+    print(f"-> {a.out}/compare.json")
 
 
 def _sim_speed(a: argparse.Namespace) -> None:
