@@ -31,6 +31,10 @@ def test_the_report_of_the_committed_results(tmp_path):
     assert (
         "## Segmentation speed" in text and f"| fastseg+geo | {geo['ms_per_image']:.1f} |" in text
     )
+    cmp = json.loads((RESULTS / "compare" / "ck2-classic" / "compare.json").read_text())
+    d = cmp["vs_first"][1]["inst_miou"]
+    assert "## Segmenters compared on the same images" in text
+    assert f"{d[0]:.4f} [{d[1]:.4f}, {d[2]:.4f}]" in text  # a paired difference, from its file
     # each summary's environment, or that it did not record one
     assert "| `table4.summary.json` | not recorded |" in text
     env = json.loads((RESULTS / "real" / "real.fastseg_geo.json").read_text())["environment"]

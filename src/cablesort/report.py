@@ -3,7 +3,8 @@ HTML report.
 
 It reads the benches' summaries (``table1*.summary.json``, ``table2.summary.json``,
 ``table3*.summary.json``, ``table4.summary.json``, ``table4.episodes.summary.json``,
-``robustness.*.json``, ``[real/]real.*.json``, ``sim_speed*.json``, ``[*/[*/]]seg_speed.json``),
+``robustness.*.json``, ``[real/]real.*.json``, ``sim_speed*.json``, ``[*/[*/]]seg_speed.json``,
+``[*/[*/]]compare.json``),
 their row files for the failure chart and the force traces, and the pictures in ``DIR/fig3``
 and ``DIR/fig4``. Each table puts the paper's numbers beside ours with 95 % Wilson intervals.
 The Markdown links its pictures from ``<out stem>_assets/``; the HTML carries them inline
@@ -496,6 +497,7 @@ def _speed(rep: Report, root: Path) -> None:
         for kind, walls in sorted(by_kind.items()):
             jobs.append([f.name, kind, str(len(walls)), f"{statistics.median(walls):.1f}"])
     _seg_speed(rep, root)
+    _compare(rep, root)
     if not files and not jobs:
         return
     rep.h("Simulation speed")
@@ -554,6 +556,44 @@ def _seg_speed(rep: Report, root: Path) -> None:
                 for m, r in s.get("models", {}).items()
             ],
         )
+
+
+def _compare(rep: Report, root: Path) -> None:
+    """``compare.json`` files (``cablesort bench compare``) here and two folders down."""
+    from cablesort.bench.stats import METRICS
+
+    files = [
+        f
+        for pat in ("compare.json", "*/compare.json", "*/*/compare.json")
+        for f in sorted(root.glob(pat))
+    ]
+    if not files:
+        return
+    rep.h("Segmenters compared on the same images")
+    rep.p(
+        "Each value with its 95 % bootstrap interval over images; each difference from the first "
+        "model with a paired interval (the same resampled images; * : the interval excludes 0)."
+    )
+
+    def cell(v: list, star: bool = False) -> str:
+        mark = " *" if star and (v[1] > 0 or v[2] < 0) else ""
+        return f"{v[0]:.4f} [{v[1]:.4f}, {v[2]:.4f}]{mark}"
+
+    for f in files:
+        s = _load(f) or {}
+        models = s.get("models", [])
+        if not models:
+            continue
+        rep.p(
+            f"`{f.relative_to(root)}`: {s.get('n_images', '?')} images of `{s.get('data', '?')}` "
+            f"({s.get('perturb', '?')}), {s.get('n_boot', '?')} resamples:"
+        )
+        rows = [[m["label"], *(cell(m[k]) for k in METRICS)] for m in models]
+        rows += [
+            [f"{d['label']} − first", *(cell(d[k], True) for k in METRICS)]
+            for d in s.get("vs_first", [])[1:]
+        ]
+        rep.table(["model", *METRICS], rows)
 
 
 def _environment(rep: Report, root: Path) -> None:
