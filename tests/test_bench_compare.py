@@ -87,6 +87,7 @@ def _folder(root, n=3):
 
 
 def test_compare_scores_each_model_as_robustness_does(tmp_path, capsys):
+    from cablesort.bench.compare import bench_compare
     from cablesort.bench.robustness import bench_robustness
 
     _folder(tmp_path / "d")
@@ -105,6 +106,10 @@ def test_compare_scores_each_model_as_robustness_does(tmp_path, capsys):
         assert m["inst_miou"][0] == rob["clean"]["inst_miou"]
         assert m["f1"][0] == rob["clean"]["f1"] and m["sem_iou"][0] == rob["clean"]["sem_iou"]
         assert m["inst_miou"][1] <= m["inst_miou"][0] <= m["inst_miou"][2]
+    # two folders are one set, their images named by folder
+    _folder(tmp_path / "e", n=2)
+    two = bench_compare([tmp_path / "d", tmp_path / "e"], [("classical", None)], n_boot=100)
+    assert two["n_images"] == 5 and two["images"][-1] == f"{tmp_path / 'e'}:1"
 
 
 @pytest.mark.parametrize(

@@ -33,7 +33,7 @@ def entry_label(entry: Entry) -> str:
 
 
 def bench_compare(
-    data: str | Path,
+    data: str | Path | list[str | Path],
     entries: list[Entry],
     out: str | Path | None = None,
     perturb: str = "clean",
@@ -45,12 +45,13 @@ def bench_compare(
     """Score each model on the same images and bootstrap their metrics and differences.
 
     Args:
-        data: A dataset folder (COCO ``annotations.json``; a cablesort dataset or your photos).
+        data: A dataset folder (COCO ``annotations.json``; a cablesort dataset or your photos),
+            or several, scored as one set (image ids as ``folder:id`` then).
         entries: The models, the first one the baseline of the differences.
         out: Folder for ``compare.json`` (None: not written).
         perturb: One image change of :data:`~cablesort.bench.robustness.PERTURBATIONS`.
-        limit: At most this many images (the first of the folder).
-        holdout: Score the training hold-out of ``data`` (its last 10 %) instead.
+        limit: At most this many images (the first of each folder).
+        holdout: Score the training hold-out of each folder (its last 10 %) instead.
         n_boot: Bootstrap resamples of the images.
         seed: Seed of the resampling.
 
@@ -76,10 +77,14 @@ def bench_compare(
         raise SpecError("--perturb", f"unknown {perturb!r}; known: {list(PERTURBATIONS)}")
     if n_boot < 100:
         raise SpecError("--boot", f"at least 100 resamples, got {n_boot}")
-    items = split_holdout(Path(data), 0.1)[1] if holdout else load_coco_dir(Path(data))
-    items = items[:limit]
-    if not items:
-        raise SpecError("--data", f"no images in {data}")
+    folders = [Path(d) for d in (data if isinstance(data, list) else [data])]
+    items = []
+    for d in folders:
+        got = split_holdout(d, 0.1)[1] if holdout else load_coco_dir(d)
+        if not got:
+            raise SpecError("--data", f"no images in {d}")
+        name = f"{d}:" if len(folders) > 1 else ""
+        items += [(p, a, f"{name}{i}" if name else i) for p, a, i in got[:limit]]
     labels = [entry_label(e) for e in entries]
     if len(set(labels)) != len(labels):
         raise SpecError("--model", f"a model is listed twice: {labels}")
@@ -105,7 +110,8 @@ def bench_compare(
                 pred = []
             scores[k].append(score_image(pred, gt))
     if not used:
-        raise SpecError("--data", f"no readable image in {data}: {skipped[0]}")
+        where = ", ".join(str(d) for d in folders)
+        raise SpecError("--data", f"no readable image in {where}: {skipped[0]}")
     totals = [image_totals(s) for s in scores]
     boot = bootstrap_metrics(totals, n_boot=n_boot, seed=seed)
     models = []
@@ -114,7 +120,7 @@ def bench_compare(
         if err:
             models[-1]["errors"] = err[:20]
     result = {
-        "data": str(data),
+        "data": ", ".join(str(d) for d in folders),
         "perturb": perturb,
         "holdout": holdout,
         "n_images": len(used),

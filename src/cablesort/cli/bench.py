@@ -134,7 +134,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     cp = bs.add_parser(
         "compare", help="segmenters on the same images: metrics and paired bootstrap intervals"
     )
-    cp.add_argument("--data", required=True, help="dataset folder (COCO annotations.json)")
+    cp.add_argument(
+        "--data",
+        required=True,
+        nargs="+",
+        help="dataset folder(s) (COCO annotations.json); several are scored as one set",
+    )
     cp.add_argument(
         "--model",
         nargs="+",
