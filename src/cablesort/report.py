@@ -525,15 +525,16 @@ def _speed(rep: Report, root: Path) -> None:
         )
 
 
+def _down_two(root: Path, name: str) -> list[Path]:
+    """The files called ``name`` in ``root`` and up to two folders below it, sorted per depth."""
+    return [f for pat in (name, f"*/{name}", f"*/*/{name}") for f in sorted(root.glob(pat))]
+
+
 def _seg_speed(rep: Report, root: Path) -> None:
     """``seg_speed.json`` files (``cablesort bench seg-speed``) here and two folders down."""
     from cablesort.bench.seg_speed import pipeline_order
 
-    files = [
-        f
-        for pat in ("seg_speed.json", "*/seg_speed.json", "*/*/seg_speed.json")
-        for f in sorted(root.glob(pat))
-    ]
+    files = _down_two(root, "seg_speed.json")
     if not files:
         return
     rep.h("Segmentation speed")
@@ -562,11 +563,7 @@ def _compare(rep: Report, root: Path) -> None:
     """``compare.json`` files (``cablesort bench compare``) here and two folders down."""
     from cablesort.bench.stats import METRICS
 
-    files = [
-        f
-        for pat in ("compare.json", "*/compare.json", "*/*/compare.json")
-        for f in sorted(root.glob(pat))
-    ]
+    files = _down_two(root, "compare.json")
     if not files:
         return
     rep.h("Segmenters compared on the same images")
