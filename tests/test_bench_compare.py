@@ -88,15 +88,20 @@ def _folder(root, n=3):
 
 def test_compare_scores_each_model_as_robustness_does(tmp_path, capsys):
     from cablesort.bench.compare import bench_compare
+    import torch
+
     from cablesort.bench.robustness import bench_robustness
 
+    threads = torch.get_num_threads()
     _folder(tmp_path / "d")
     args = ["bench", "compare", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "o")]
-    assert main([*args, "--model", "classical", "classical+split", "--boot", "200"]) == 0
+    flags = ["--model", "classical", "classical+split", "--boot", "200", "--threads", "1"]
+    assert main([*args, *flags]) == 0
     printed = capsys.readouterr().out
     assert "difference from classical" in printed and "1 unreadable images left out" in printed
     r = json.loads((tmp_path / "o" / "compare.json").read_text())
     assert r["n_images"] == 3 and r["images"] == [0, 1, 2] and len(r["skipped"]) == 1
+    assert r["threads"] == 1 and torch.get_num_threads() == threads  # recorded, then restored
     assert all(len(v) == 3 for v in r["per_image"].values())
     assert r["vs_first"][0]["inst_miou"] == [0.0, 0.0, 0.0]
     for m in r["models"]:  # the point values are the robustness bench's on the readable images

@@ -15,7 +15,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from cablesort.bench.environment import environment, hardware
+from cablesort.bench.environment import environment, hardware, torch_threads
 from cablesort.bench.stats import METRICS, bootstrap_metrics, image_totals
 from cablesort.errors import SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb
@@ -132,7 +132,8 @@ def bench_compare(
         "images": used,
         "per_image_columns": ["sem_iou", "matched_iou_sum", "n_gt", "tp", "n_pred"],
         "per_image": {lb: t.tolist() for lb, t in zip(labels, totals, strict=True)},
-        "hardware": hardware(),
+        "threads": torch_threads(),
+        "hardware": hardware(torch_threads()),
         "environment": environment(),
     }
     if root is not None:

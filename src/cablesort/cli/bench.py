@@ -161,6 +161,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     cp.add_argument("--boot", type=int, default=2000, help="bootstrap resamples (default 2000)")
     cp.add_argument("--seed", type=int, default=0, help="seed of the resampling (default 0)")
+    cp.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="torch threads (default: torch's; float rounding, and so a few masks, differ "
+        "between thread counts: compare within one run)",
+    )
     add_out(cp, "out/bench")
     cp.set_defaults(func=_compare)
 
@@ -368,6 +375,8 @@ def _robustness(a: argparse.Namespace) -> None:
 
 
 def _compare(a: argparse.Namespace) -> None:
+    import torch
+
     from cablesort.bench.compare import bench_compare, format_compare
     from cablesort.errors import SpecError
 
@@ -375,16 +384,22 @@ def _compare(a: argparse.Namespace) -> None:
     if len(cks) != len(a.model):
         raise SpecError("--checkpoint", f"one per --model: {len(a.model)} models, {len(cks)} given")
     entries = [(m, None if c == "shipped" else c) for m, c in zip(a.model, cks, strict=True)]
-    r = bench_compare(
-        a.data,
-        entries,
-        a.out,
-        perturb=a.perturb,
-        limit=a.limit,
-        holdout=a.holdout,
-        n_boot=a.boot,
-        seed=a.seed,
-    )
+    before = torch.get_num_threads()
+    if a.threads is not None:
+        torch.set_num_threads(max(1, a.threads))
+    try:
+        r = bench_compare(
+            a.data,
+            entries,
+            a.out,
+            perturb=a.perturb,
+            limit=a.limit,
+            holdout=a.holdout,
+            n_boot=a.boot,
+            seed=a.seed,
+        )
+    finally:
+        torch.set_num_threads(before)
     print(format_compare(r))
     print(f"-> {a.out}/compare.json")
 
