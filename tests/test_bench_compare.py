@@ -87,9 +87,9 @@ def _folder(root, n=3):
 
 
 def test_compare_scores_each_model_as_robustness_does(tmp_path, capsys):
-    from cablesort.bench.compare import bench_compare
     import torch
 
+    from cablesort.bench.compare import bench_compare
     from cablesort.bench.robustness import bench_robustness
 
     threads = torch.get_num_threads()
