@@ -131,3 +131,34 @@ def test_compare_refuses_impossible_requests_in_one_line(tmp_path, capsys, flags
     assert main([*args, *flags]) == 2
     err = capsys.readouterr().err.strip()
     assert msg in err and len(err.splitlines()) == 1
+
+
+def test_compare_keeps_each_image_and_goes_on_after_an_interruption(tmp_path, monkeypatch):
+    import cablesort.perception.segmenter as S
+    from cablesort.bench.compare import bench_compare
+
+    _folder(tmp_path / "d", n=3)
+    full = bench_compare(tmp_path / "d", [("classical", None)], tmp_path / "a", n_boot=100)
+    real = S.get_segmenter("classical")
+    calls = {"n": 0}
+
+    class Stops:  # segments two images, then the run is killed
+        def predict(self, rgb):
+            calls["n"] += 1
+            if calls["n"] > 2:
+                raise KeyboardInterrupt
+            return real.predict(rgb)
+
+    monkeypatch.setattr(S, "get_segmenter", lambda name, checkpoint=None: Stops())
+    with pytest.raises(KeyboardInterrupt):
+        bench_compare(tmp_path / "d", [("classical", None)], tmp_path / "b", n_boot=100)
+    rows = (tmp_path / "b" / "compare.rows.jsonl").read_text().splitlines()
+    assert len(rows) == 1 + 2  # the header, then the two images scored before the stop
+    monkeypatch.setattr(S, "get_segmenter", lambda name, checkpoint=None: real)
+    again = bench_compare(tmp_path / "d", [("classical", None)], tmp_path / "b", n_boot=100)
+    assert again["per_image"] == full["per_image"] and again["models"] == full["models"]
+    # another comparison in the same folder starts afresh rather than mixing rows
+    other = bench_compare(
+        tmp_path / "d", [("classical", None)], tmp_path / "b", limit=1, n_boot=100
+    )
+    assert other["n_images"] == 1

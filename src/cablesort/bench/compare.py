@@ -7,13 +7,18 @@ mean (the *objective*) get a 95 % bootstrap interval over images, and every mode
 from the first gets a *paired* interval (the same resampled images for both). Two checkpoints
 whose difference interval straddles zero are not told apart by this set of images, whatever their
 point values say. The per-image sums are written too, so any other statistic can be computed
-from ``compare.json`` without segmenting again.
+from ``compare.json`` without segmenting again. With an output folder every image's row is
+appended to ``compare.rows.jsonl`` as soon as it is scored, and a run of the same comparison
+started again goes on from there.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from cablesort.bench.environment import environment, hardware, torch_threads
 from cablesort.bench.stats import METRICS, bootstrap_metrics, image_totals
@@ -89,30 +94,56 @@ def bench_compare(
     if len(set(labels)) != len(labels):
         raise SpecError("--model", f"a model is listed twice: {labels}")
     segs = [get_segmenter(m, ck) for m, ck in entries]  # every model loads before any image
-    root = ensure_writable_dir(out) if out is not None else None
-    scores: list[list] = [[] for _ in entries]
-    errors: list[list[str]] = [[] for _ in entries]
-    used, skipped = [], []
+    header = {
+        "data": [str(d) for d in folders],
+        "models": labels,
+        "perturb": perturb,
+        "holdout": holdout,
+        "limit": limit,
+    }
+    rows_file = ensure_writable_dir(out) / "compare.rows.jsonl" if out is not None else None
+    done = _rows_done(rows_file, header)
+    if rows_file is not None and not done:
+        rows_file.write_text(json.dumps({"header": header}) + "\n")  # a fresh file
     for path, anns, image_id in items:
+        if str(image_id) in done:
+            continue
         try:
             rgb, gt = PERTURBATIONS[perturb](
                 read_rgb(path), [g.mask for g in instances_from_coco(anns)]
             )
         except Exception as e:  # noqa: BLE001 - an unreadable image is left out, for every model
-            skipped.append(f"{path.name}: {type(e).__name__}: {e}")
-            continue
-        used.append(image_id)
-        for k, seg in enumerate(segs):
-            try:
-                pred = [p.mask for p in seg.predict(rgb)]
-            except Exception as e:  # noqa: BLE001 - one bad image must not end the benchmark
-                errors[k].append(f"{path.name}: {type(e).__name__}: {e}")
-                pred = []
-            scores[k].append(score_image(pred, gt))
+            row: dict[str, Any] = {
+                "image": image_id,
+                "skipped": f"{path.name}: {type(e).__name__}: {e}",
+            }
+        else:
+            row = {"image": image_id, "totals": [], "errors": []}
+            for seg in segs:
+                try:
+                    pred = [p.mask for p in seg.predict(rgb)]
+                    err = None
+                except Exception as e:  # noqa: BLE001 - one bad image must not end the benchmark
+                    pred, err = [], f"{path.name}: {type(e).__name__}: {e}"
+                row["totals"].append(image_totals([score_image(pred, gt)])[0].tolist())
+                row["errors"].append(err)
+        done[str(image_id)] = row
+        if rows_file is not None:  # after every image: nothing finished is lost
+            with rows_file.open("a") as f:
+                f.write(json.dumps(row) + "\n")
+    rows = [done[str(i)] for _, _, i in items if str(i) in done]
+    used = [r["image"] for r in rows if "skipped" not in r]
+    skipped = [r["skipped"] for r in rows if "skipped" in r]
+    errors = [
+        [r["errors"][k] for r in rows if r.get("errors") and r["errors"][k]]
+        for k in range(len(entries))
+    ]
     if not used:
         where = ", ".join(str(d) for d in folders)
         raise SpecError("--data", f"no readable image in {where}: {skipped[0]}")
-    totals = [image_totals(s) for s in scores]
+    totals = [
+        np.array([r["totals"][k] for r in rows if "skipped" not in r]) for k in range(len(entries))
+    ]
     boot = bootstrap_metrics(totals, n_boot=n_boot, seed=seed)
     models = []
     for (model, ck), label, row, err in zip(entries, labels, boot["models"], errors, strict=True):
@@ -136,9 +167,31 @@ def bench_compare(
         "hardware": hardware(torch_threads()),
         "environment": environment(),
     }
-    if root is not None:
-        atomic_write_json(root / "compare.json", result, indent=1)
+    if out is not None:
+        atomic_write_json(Path(out) / "compare.json", result, indent=1)
     return result
+
+
+def _rows_done(rows_file: Path | None, header: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The rows of an earlier run of the same comparison (same folders, models, change and
+    limit), by image id; empty when there is none or it compared something else (it is then
+    started again). A last line cut off by an interrupted write is dropped."""
+    if rows_file is None or not rows_file.is_file():
+        return {}
+    lines = rows_file.read_text().splitlines()
+    try:
+        if json.loads(lines[0]).get("header") != header:
+            return {}
+    except (ValueError, IndexError, AttributeError):
+        return {}
+    done: dict[str, dict[str, Any]] = {}
+    for line in lines[1:]:
+        try:
+            r = json.loads(line)
+        except ValueError:
+            continue
+        done[str(r["image"])] = r
+    return done
 
 
 def format_compare(r: dict[str, Any]) -> str:
