@@ -744,3 +744,40 @@ def test_the_default_fastseg_hands_grey_images_to_its_mono_twin(samples, tmp_pat
     assert get_segmenter("fastseg").mono_twin is None  # no mono weights shipped: colour only
     with pytest.raises(SpecError, match="^--checkpoint: no fastseg checkpoint at .*none.pt"):
         get_segmenter("fastseg-mono")
+
+
+def test_batches_are_the_same_in_workers_and_after_a_resume(tiny_data, tmp_path):
+    """Every step's batch comes from its own seed: made here or in two worker processes, from
+    step 0 or from step 3 on (a resumed run), the same tensors; and a run with workers logs the
+    same losses as one without."""
+    import json
+
+    from cablesort.dataset.reader import load_coco_dir
+    from cablesort.perception.batches import step_batches
+    from cablesort.perception.fastseg_train import FastSegAdapter
+
+    items = load_coco_dir(tiny_data / "ds")
+    ad = FastSegAdapter(FastSegCfg(width=160, channels=(8, 16, 24)))
+    cfg = TrainCfg(batch=2, crop=96, photo_aug=True)
+
+    def make(it, rng):
+        return ad.batch(it, rng, cfg)
+
+    here = list(step_batches(make, items, None, 2, 7, 0, 6))
+    apart = list(step_batches(make, items, None, 2, 7, 0, 6, workers=2))
+    resumed = list(step_batches(make, items, None, 2, 7, 3, 6))
+    for a, b in zip(here, apart, strict=True):
+        assert all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
+    for a, b in zip(here[3:], resumed, strict=True):
+        assert all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not torch.equal(here[0][0], here[1][0])  # each step its own draw
+
+    arch = FastSegCfg(width=160, channels=(8, 16, 24))
+    logs = []
+    for w in (0, 2):
+        run = tmp_path / f"w{w}"
+        tc = TrainCfg(steps=4, batch=2, val_frac=0.34, val_every=4, threads=1, workers=w)
+        torch.manual_seed(0)  # the same initial weights (they are drawn before the run starts)
+        train_fastseg(tiny_data / "ds", run, tc, arch, progress=False)
+        logs.append([json.loads(x)["loss"] for x in (run / "log.jsonl").read_text().splitlines()])
+    assert logs[0] == logs[1]

@@ -15,6 +15,7 @@ ONLY_FOR: dict[str, tuple[str, ...]] = {
     "steps": _STEPPED,
     "val_every": _STEPPED,
     "threads": _STEPPED,
+    "workers": _STEPPED,
     "epochs": ("yolov8-seg",),
     "hours": ("yolov8-seg",),
     "mask_ratio": ("yolov8-seg",),
@@ -69,6 +70,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: per model)")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=0,
+        help="processes that read and augment the next batches during each step (default 0: "
+        "before it; the batches are the same either way)",
+    )
     p.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or a CUDA index N")
     p.add_argument(
         "--photo-aug",
@@ -209,6 +217,8 @@ def run(a: argparse.Namespace) -> None:
         raise CableSortError("--defocus: in [0, 1]")
     if a.val_every < 1:
         raise CableSortError(f"--val-every: at least 1, got {a.val_every}")
+    if a.workers < 0:
+        raise CableSortError(f"--workers: 0 or more, got {a.workers}")
     adapter = make_adapter(a.model, model_cfg, fg_loss=a.fg_loss)
     cfg = TrainCfg(
         steps=a.steps,
@@ -222,6 +232,7 @@ def run(a: argparse.Namespace) -> None:
         zoom=a.zoom,
         grey=a.grey,
         defocus=a.defocus,
+        workers=a.workers,
     )
     log = train_model(adapter, a.data, a.out, cfg, init=a.init)
     print(f"trained to step {log.get('step')}: {log} -> {a.out}/best.pt, {a.out}/last.pt")

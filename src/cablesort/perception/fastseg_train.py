@@ -147,14 +147,14 @@ class FastSegAdapter:
         self.net = FastSegNet(self.cfg)
         self.fg_loss = fg_loss
 
-    def loss(self, items, rng, cfg):
-        dev = next(self.net.parameters()).device
-        x, y, y_half = (
-            t.to(dev)
-            for t in fastseg_batch(
-                items, self.cfg, rng, cfg.crop, cfg.photo_aug, cfg.zoom, cfg.grey, cfg.defocus
-            )
+    def batch(self, items, rng, cfg):
+        return fastseg_batch(
+            items, self.cfg, rng, cfg.crop, cfg.photo_aug, cfg.zoom, cfg.grey, cfg.defocus
         )
+
+    def loss_of(self, batch):
+        dev = next(self.net.parameters()).device
+        x, y, y_half = (t.to(dev) for t in batch)
         fg_logit, emb = self.net(x)
         loss, fl, disc = fastseg_loss(fg_logit, emb, y, y_half, self.cfg, self.fg_loss)
         return loss, {"fg": float(fl.item()), "disc": float(disc.item())}

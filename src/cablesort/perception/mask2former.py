@@ -191,10 +191,9 @@ class Mask2FormerAdapter:
         self.cfg = mcfg or Mask2FormerCfg()
         self.net = build_model(self.cfg)
 
-    def loss(self, items, rng, cfg):
+    def batch(self, items, rng, cfg):
         from cablesort.perception.augment import augment, coco_labels
 
-        dev = next(self.net.parameters()).device
         xs, masks, classes = [], [], []
         for path, anns, _ in items:
             rgb = read_rgb(path)
@@ -205,10 +204,18 @@ class Mask2FormerAdapter:
             xs.append(to_tensor(rgb, size)[0])
             ids = [i for i in np.unique(lab) if i > 0]
             m = np.stack([lab == i for i in ids]) if ids else np.zeros((0, *lab.shape), bool)
-            masks.append(torch.from_numpy(m.astype(np.float32)).to(dev))
-            classes.append(torch.zeros(len(ids), dtype=torch.long, device=dev))
-        x = torch.stack(xs).to(dev)
-        out = self.net(pixel_values=x, mask_labels=masks, class_labels=classes)
+            masks.append(torch.from_numpy(m.astype(np.float32)))
+            classes.append(torch.zeros(len(ids), dtype=torch.long))
+        return torch.stack(xs), masks, classes
+
+    def loss_of(self, batch):
+        dev = next(self.net.parameters()).device
+        x, masks, classes = batch
+        out = self.net(
+            pixel_values=x.to(dev),
+            mask_labels=[m.to(dev) for m in masks],
+            class_labels=[c.to(dev) for c in classes],
+        )
         return out.loss, {}
 
     def segmenter(self):

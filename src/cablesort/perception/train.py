@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -28,6 +29,7 @@ import torch
 from cablesort.dataset.reader import DataDirs, split_holdout
 from cablesort.errors import SpecError
 from cablesort.io import read_rgb
+from cablesort.perception.batches import step_batches
 from cablesort.perception.checkpoint import read_checkpoint, save_checkpoint
 from cablesort.perception.instance import instances_from_coco
 from cablesort.perception.metrics import aggregate, score_image
@@ -71,6 +73,9 @@ class TrainCfg:
         grey: fastseg, with ``photo_aug``: the probability of a monochrome image.
         defocus: fastseg: the probability of a defocus blur, σ 0.5–2 px, labels unchanged
             (a camera's edge halo; :func:`cablesort.perception.augment.augment`). 0: off.
+        workers: Processes that read and augment the next batches while the network steps
+            (:mod:`cablesort.perception.batches`; 0: each batch here, before its step). Every
+            step's batch is the same whatever this is.
     """
 
     steps: int = 2000
@@ -88,6 +93,7 @@ class TrainCfg:
     zoom: float = 1.0
     grey: float = 0.1
     defocus: float = 0.0
+    workers: int = 0
 
 
 def torch_device(name: str) -> torch.device:
@@ -152,10 +158,14 @@ class TrainAdapter(Protocol):
     cfg: Any  # the architecture dataclass (written to last.pt as ``model_cfg``)
     default_lr: float
 
-    def loss(
-        self, items: list, rng: np.random.Generator, cfg: TrainCfg
-    ) -> tuple[torch.Tensor, dict[str, float]]:
-        """Loss of a batch of (path, anns, id) items, and its parts for the log."""
+    def batch(self, items: list, rng: np.random.Generator, cfg: TrainCfg) -> Any:
+        """A batch of (path, anns, id) items, read and augmented: CPU tensors (it may run in a
+        worker process). An adapter without it has ``loss(items, rng, cfg)`` instead, and
+        trains without workers."""
+        ...
+
+    def loss_of(self, batch: Any) -> tuple[torch.Tensor, dict[str, float]]:
+        """Loss of a batch (moved to the network's device), and its parts for the log."""
         ...
 
     def segmenter(self) -> Any:
@@ -165,6 +175,20 @@ class TrainAdapter(Protocol):
     def checkpoint(self, meta: dict[str, Any]) -> dict[str, Any]:
         """A checkpoint dict its ``from_checkpoint`` loads."""
         ...
+
+
+def _batch_fns(adapter: Any, cfg: TrainCfg) -> tuple[Any, Any]:
+    """``(make batch, loss of a batch)`` of an adapter: its ``batch`` and ``loss_of``, or, for
+    one with only ``loss(items, rng, cfg)``, the items and generator as the batch.
+
+    Raises:
+        SpecError: ``workers`` asked of an adapter that cannot make batches apart.
+    """
+    if hasattr(adapter, "batch") and hasattr(adapter, "loss_of"):
+        return partial(adapter.batch, cfg=cfg), adapter.loss_of
+    if cfg.workers:
+        raise SpecError("--workers", f"{type(adapter).__name__} makes no batches apart (loss only)")
+    return (lambda items, rng: (items, rng)), (lambda b: adapter.loss(b[0], b[1], cfg))
 
 
 def init_weights(net: torch.nn.Module, path: str | Path) -> list[str]:
@@ -242,7 +266,10 @@ def train_model(
             return ck["step"], ck.get("best", -1.0)
 
         step, best = read_checkpoint(last, "--out", "cannot resume from", resume)
-    rng = np.random.default_rng([cfg.seed, step])
+    make, loss_of = _batch_fns(adapter, cfg)
+    batches = step_batches(
+        make, train_items, probs, cfg.batch, cfg.seed, step, cfg.steps, cfg.workers
+    )
     sched = torch.optim.lr_scheduler.OneCycleLR(
         opt, max_lr=cfg.lr, total_steps=cfg.steps, last_epoch=step - 1 if step else -1
     )
@@ -253,9 +280,7 @@ def train_model(
     t0 = time.time()
     while step < cfg.steps:
         net.train()
-        few = len(train_items) < cfg.batch or probs is not None
-        pick = rng.choice(len(train_items), size=cfg.batch, replace=few, p=probs)
-        loss, parts = adapter.loss([train_items[i] for i in pick], rng, cfg)
+        loss, parts = loss_of(next(batches))
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
