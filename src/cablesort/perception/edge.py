@@ -18,6 +18,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from cablesort import pixels
+
 __all__ = ["snap_to_colour_edge", "colour_edge_keep"]
 
 _K3 = np.ones((3, 3), np.uint8)
@@ -65,7 +67,7 @@ def colour_edge_keep(rgb: np.ndarray, fg: np.ndarray, window: int = 7) -> np.nda
     ref_out = (cv2.dilate(d1, _K3) > 0) & (d1 == 0)
     if not ref_out.any() or not ref_in.any():
         return fg
-    rows, cols = np.nonzero(ring)
+    rows, cols = pixels.nonzero(ring)
     lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB)  # 8-bit Lab: L scaled to 0-255, a and b + 128
     mu_in, has_in = _window_means(lab, ref_in, rows, cols, window)
     mu_out, has_out = _window_means(lab, ref_out, rows, cols, window)

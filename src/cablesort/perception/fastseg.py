@@ -21,6 +21,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from cablesort import pixels
 from cablesort.errors import SpecError
 from cablesort.models import shipped_checkpoint
 from cablesort.perception.fastops import cat_conv, upsample_bilinear
@@ -277,7 +278,7 @@ def group_embeddings(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> list[n
     unassigned = np.ones(len(idx), bool)
     masks = []
     radius = cfg.group_radius or 1.5 * cfg.delta_v + 0.5 * (cfg.delta_d - cfg.delta_v)
-    while unassigned.sum() >= cfg.min_pixels:
+    while np.count_nonzero(unassigned) >= cfg.min_pixels:
         cand = np.flatnonzero(unassigned)
         seed = E[cand[len(cand) // 2]]
         for _ in range(3):  # refine the seed to the local mean
@@ -416,7 +417,7 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
     if not groups:
         return []
     C = np.stack([emb[:, m].mean(axis=1) for m in groups])
-    C = merge_centres(C, np.array([m.sum() for m in groups], float), cfg.merge_dist)
+    C = merge_centres(C, np.array([np.count_nonzero(m) for m in groups], float), cfg.merge_dist)
     on = fg > cfg.fg_threshold
     core = on
     if cfg.core_threshold > 0:
@@ -424,7 +425,7 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
         core = inner & (fg > cfg.core_threshold)
         if not core.any():
             core = on
-    E = _sample_bilinear(emb, *np.nonzero(core), (h, w))  # (n, D)
+    E = _sample_bilinear(emb, *pixels.nonzero(core), (h, w))  # (n, D)
     lab = np.zeros((h, w), np.int32)
     lab[core] = 1 + cdist(E, C, "sqeuclidean").argmin(axis=1)  # nearest centre
     rest = on & ~core
@@ -460,7 +461,7 @@ def _join_small_groups(insts: list[Instance], min_area: int) -> list[Instance]:
     """Disjoint instances with the pieces of those under ``min_area`` px that lie where two
     larger ones meet given to the one they border most (:func:`_absorb_small_groups`); the
     others keep their score and label, the small ones are left for the post-filter."""
-    area = np.array([int(i.mask.sum()) for i in insts])
+    area = np.array([np.count_nonzero(i.mask) for i in insts])
     if len(insts) < 3 or not (area < min_area).any() or (area >= min_area).sum() < 2:
         return insts
     lab = np.zeros(insts[0].mask.shape, np.int32)
@@ -487,7 +488,7 @@ def _split(
 
     parts = split_at_junctions(inst.mask, min_area=min_area)
     if len(parts) > 1 and cfg.split_rejoin > 0:
-        mus = np.stack([_sample_bilinear(emb, *np.nonzero(p), p.shape).mean(0) for p in parts])
+        mus = np.stack([_sample_bilinear(emb, *pixels.nonzero(p), p.shape).mean(0) for p in parts])
         lab = fcluster(linkage(mus, "single"), cfg.split_rejoin, criterion="distance")
         parts = [np.any([parts[i] for i in np.flatnonzero(lab == k)], axis=0) for k in set(lab)]
     if len(parts) == 1:

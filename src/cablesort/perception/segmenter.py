@@ -80,7 +80,9 @@ def postfilter(instances: list[Instance], cfg: PostFilterCfg | None = None) -> l
     min_area = min_area_px(cfg, instances[0].mask.shape[1])
     if cfg.split_junctions:
         instances = split_instances(instances, min_area)
-    keep = [i for i in instances if i.score >= cfg.min_score and int(i.mask.sum()) >= min_area]
+    keep = [
+        i for i in instances if i.score >= cfg.min_score and np.count_nonzero(i.mask) >= min_area
+    ]
     keep.sort(key=lambda i: -i.score)
     out: list[Instance] = []
     kept_px: list[np.ndarray] = []  # flat pixel indices: sparse IoU, no full-image products

@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
+from cablesort import pixels
 from cablesort.geometry import resample_polyline
 
 __all__ = [
@@ -80,7 +81,7 @@ class Piece:
 
 def _adjacency(skel: np.ndarray) -> tuple[np.ndarray, list[list[int]]]:
     """Skeleton pixels (n, 2) as (row, col) and their 8-neighbour index lists."""
-    pix = np.argwhere(skel)
+    pix = pixels.argwhere(skel)
     idx = np.full((skel.shape[0] + 2, skel.shape[1] + 2), -1, np.int64)
     idx[pix[:, 0] + 1, pix[:, 1] + 1] = np.arange(len(pix))
     nb = np.stack([idx[pix[:, 0] + 1 + dr, pix[:, 1] + 1 + dc] for dr, dc in _NEIGH], axis=1)
@@ -194,15 +195,26 @@ def _ring_codes(pad: np.ndarray, pix: np.ndarray) -> np.ndarray:
     return code
 
 
+# correlation kernel whose response at a pixel is its ring code (bit k: neighbour _RING[k])
+_RING_KERNEL = np.zeros((3, 3), np.float32)
+for _k, (_dr, _dc) in enumerate(_RING):
+    _RING_KERNEL[1 + _dr, 1 + _dc] = 1 << _k
+
+
+def _code_image(skel: np.ndarray) -> np.ndarray:
+    """(H, W) uint8 ring code of every pixel of an (H, W) bool skeleton (pixels outside it count
+    as not skeleton): :func:`_ring_codes` of all pixels at once, one 3 × 3 correlation (exact:
+    the sums are integers up to 255)."""
+    u8 = np.ascontiguousarray(skel, dtype=np.uint8)
+    code = cv2.filter2D(u8, cv2.CV_32F, _RING_KERNEL, borderType=cv2.BORDER_CONSTANT)
+    return code.astype(np.uint8)
+
+
 def skeleton_ends(skel: np.ndarray) -> np.ndarray:
     """(H, W) bool: the skeleton pixels that end it, those whose 8 neighbours hold at most one
     run of skeleton (a tip, also where it ends in a small triangle or a 2 × 2 block)."""
-    pad = np.pad(np.asarray(skel, bool), 1)
-    pix = np.argwhere(pad[1:-1, 1:-1])
-    out = np.zeros(pad[1:-1, 1:-1].shape, bool)
-    end = _BRANCHES[_ring_codes(pad, pix)] <= 1
-    out[pix[end, 0], pix[end, 1]] = True
-    return out
+    skel = np.asarray(skel, bool)
+    return skel & (_BRANCHES[_code_image(skel)] <= 1)
 
 
 def prune_free_ends(skel: np.ndarray, passes: int) -> np.ndarray | None:
@@ -210,7 +222,7 @@ def prune_free_ends(skel: np.ndarray, passes: int) -> np.ndarray | None:
     pass until none is left: its loops (empty for a tree). None when ends are still left
     after ``passes`` passes (a branch longer than that many px)."""
     pad = np.pad(np.asarray(skel, bool), 1)
-    pix = np.argwhere(pad[1:-1, 1:-1])
+    pix = pixels.argwhere(pad[1:-1, 1:-1])
     for _ in range(passes + 1):
         end = _BRANCHES[_ring_codes(pad, pix)] <= 1
         if not end.any():
@@ -225,7 +237,7 @@ def count_free_ends(skel: np.ndarray, spur_px: int) -> int:
     spurs vanish, long branches keep their tips); an end drawn as a small cluster of end
     pixels counts once."""
     pad = np.pad(np.asarray(skel, bool), 1)
-    pix = np.argwhere(pad[1:-1, 1:-1])
+    pix = pixels.argwhere(pad[1:-1, 1:-1])
     for _ in range(spur_px):
         end = _BRANCHES[_ring_codes(pad, pix)] <= 1
         if not end.any():
@@ -253,10 +265,10 @@ def skeleton_junctions(skel: np.ndarray, radius: float) -> np.ndarray:
     Returns:
         (K, 2) junction points (column, row), px.
     """
-    pix = np.argwhere(skel)
+    pix = pixels.argwhere(skel)
     if len(pix) < 4:
         return np.zeros((0, 2))
-    code = _ring_codes(np.pad(np.asarray(skel, bool), 1), pix)
+    code = _code_image(skel)[pix[:, 0], pix[:, 1]]
     left = pix[(_BRANCHES[code] >= 3) | (_DEGREE[code] >= 4)].astype(float)
     out = []
     while len(left):
@@ -290,7 +302,7 @@ def skeleton_width_dist(part: np.ndarray) -> tuple[np.ndarray, float, np.ndarray
     padded = np.pad(part.astype(np.uint8), 1)
     dist = cv2.distanceTransform(padded, cv2.DIST_L2, 5)[1:-1, 1:-1]
     skel = skeletonize(part)
-    sk = np.argwhere(skel)
+    sk = pixels.argwhere(skel)
     width = float(2 * np.median(dist[sk[:, 0], sk[:, 1]]) - 1) if len(sk) else 1.0
     return skel, width, dist
 
@@ -374,7 +386,7 @@ def mask_pieces(mask: np.ndarray, cfg: CenterlineCfg | None = None) -> list[Piec
         r1 = min(sl[0].stop + 2, mask.shape[0])
         c1 = min(sl[1].stop + 2, mask.shape[1])
         part = labels[r0:r1, c0:c1] == k
-        if part.sum() < cfg.min_part_area:
+        if np.count_nonzero(part) < cfg.min_part_area:
             continue
         # pinholes (rendering specks, segmenter noise) would make skeleton loops
         part = remove_small_holes(part, max_size=cfg.max_hole_area)

@@ -79,10 +79,10 @@ def split_by_colour(
             continue
         r0, r1, c0, c1 = box
         mc = m[r0:r1, c0:c1]
-        if mc.sum() < 2 * min_area:
+        if np.count_nonzero(mc) < 2 * min_area:
             continue
         core = cv2.erode(mc.astype(np.uint8), kernel).astype(bool)
-        if core.sum() < min_area:
+        if np.count_nonzero(core) < min_area:
             continue
         if lab is None:  # once per image, when first needed
             lab = image_lab(rgb)
@@ -108,7 +108,7 @@ def split_by_colour(
             small[0] = False  # the background of this group
             group[small[cc]] = 3 - k
         parts = [group == 1, group == 2]
-        if min(int(p.sum()) for p in parts) < min_area:
+        if min(np.count_nonzero(p) for p in parts) < min_area:
             continue
         if min(half_thickness(p) for p in parts) < cfg.colour_split_thin * half_thickness(mc):
             continue

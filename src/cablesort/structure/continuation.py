@@ -146,7 +146,7 @@ def geometric_chains(
         )
     for k in range(1, n):
         piece = comp == k
-        if piece.sum() < cfg.min_area:
+        if np.count_nonzero(piece) < cfg.min_area:
             out.append(piece)
             continue
         out += split_at_junctions(piece, cfg.split, min_area=cfg.min_area, colour=colour)

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from cablesort import pixels
 from cablesort.structure.centerline import Piece
 
 __all__ = [
@@ -329,7 +330,7 @@ def reference_colour(lab: np.ndarray, mask: np.ndarray, avoid: list[np.ndarray],
     r0, c0 = int(np.argmax(rows_any)), int(np.argmax(cols_any))
     r1 = len(rows_any) - int(np.argmax(rows_any[::-1]))
     c1 = len(cols_any) - int(np.argmax(cols_any[::-1]))
-    rows, cols = np.nonzero(mask[r0:r1, c0:c1])
+    rows, cols = pixels.nonzero(mask[r0:r1, c0:c1])
     rows, cols = rows + r0, cols + c0
     keep = np.ones(len(rows), bool)
     for p in avoid:

@@ -50,7 +50,7 @@ def closed_ring(
     skel, width = shape.skeleton()
     loops = prune_free_ends(skel, int(np.ceil(max_tail_widths * width)))
     # None: still pruning after a spur's length, so a tail longer than a spur
-    return loops is not None and int(loops.sum()) >= min_loop_widths * width
+    return loops is not None and np.count_nonzero(loops) >= min_loop_widths * width
 
 
 def ring_hosts(
@@ -104,7 +104,7 @@ def ring_hosts(
         for j, o in enumerate(masks):
             if is_ring[j]:
                 continue
-            contact = int((near & o[r0:r1, c0:c1]).sum())
+            contact = np.count_nonzero(near & o[r0:r1, c0:c1])
             if contact > best_contact and np.linalg.norm(colour(o) - ci) < max_colour_dist:
                 best, best_contact = j, contact
         host[i] = best

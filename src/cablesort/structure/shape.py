@@ -93,7 +93,7 @@ class MaskShape:
     @property
     def area(self) -> int:
         """Pixels of the filled crop."""
-        return int(self.crop.sum())
+        return int(np.count_nonzero(self.crop))
 
     def skeleton(self) -> tuple[np.ndarray, float]:
         """(h, w) bool skeleton of the filled crop and its width, px, at least 2
@@ -130,7 +130,7 @@ def mask_shape(mask: np.ndarray) -> MaskShape | None:
         return None
     depth = _max_depth(crop)
     filled, loop = fill_thin_holes(crop, depth)
-    if filled.sum() > crop.sum():
+    if np.count_nonzero(filled) > np.count_nonzero(crop):
         depth = _max_depth(filled)
     return MaskShape(filled, depth, loop)
 

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
+from cablesort import pixels
 from cablesort.structure.centerline import (
     junction_radius,
     skeleton_ends,
@@ -142,7 +143,7 @@ def _arms_in_box(
     lab, n = _label8((br > 0) & (dreg <= reach))
     out = []
     for k in range(1, n + 1):
-        r, c = np.nonzero(lab == k)
+        r, c = pixels.nonzero(lab == k)
         d = dreg[r, c]
         if d.min() > 2.5:  # a piece of branch near the region that does not leave it
             continue
@@ -214,14 +215,14 @@ def _graph(mask: np.ndarray, cfg: SplitCfg) -> tuple | None:
     holes filled, width and junction radius (px), the junction discs (bool), branch labels 1..n
     (the skeleton minus the discs), free ends per label (n + 1,) and the crop's distance to
     the background (px); None when the skeleton has no junction with two or more branches."""
-    if mask.sum() < 30:
+    if np.count_nonzero(mask) < 30:
         return None
     rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
     r0, c0 = max(rows[0] - 2, 0), max(cols[0] - 2, 0)
     r1, c1 = min(rows[-1] + 3, mask.shape[0]), min(cols[-1] + 3, mask.shape[1])
     crop = _fill_small_holes(mask[r0:r1, c0:c1], cfg.max_hole_area)
     skel, width, dist = skeleton_width_dist(crop)
-    if skel.sum() < 4:
+    if np.count_nonzero(skel) < 4:
         return None
     radius = junction_radius(width)
     junctions = skeleton_junctions(skel, radius)  # (K, 2) col, row

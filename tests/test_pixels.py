@@ -1,0 +1,36 @@
+"""The fast pixel-index helpers give NumPy's own results, and the ring-code image the ring codes."""
+
+import numpy as np
+
+from cablesort import pixels
+from cablesort.structure import centerline
+
+
+def _masks(rng: np.random.Generator, n: int = 60):
+    for t in range(n):
+        a = rng.random((int(rng.integers(1, 40)), int(rng.integers(1, 40)))) < rng.random()
+        if t % 3 == 1:
+            a = np.asfortranarray(a)  # COCO-decoded masks are Fortran-ordered
+        if t % 3 == 2:
+            a = a[::2, 1::3]  # a strided view
+        yield a
+
+
+def test_nonzero_and_argwhere_match_numpy() -> None:
+    rng = np.random.default_rng(5)
+    for a in _masks(rng):
+        for want, got in zip(np.nonzero(a), pixels.nonzero(a), strict=True):
+            assert got.dtype == want.dtype and np.array_equal(got, want)
+        want, got = np.argwhere(a), pixels.argwhere(a)
+        assert got.shape == want.shape and got.dtype == want.dtype
+        assert np.array_equal(got, want)
+    empty = np.zeros((4, 5), bool)
+    assert pixels.argwhere(empty).shape == (0, 2)
+
+
+def test_code_image_is_the_ring_code_of_every_pixel() -> None:
+    rng = np.random.default_rng(6)
+    for a in _masks(rng):
+        pix = np.argwhere(a)
+        want = centerline._ring_codes(np.pad(a, 1), pix)
+        assert np.array_equal(centerline._code_image(a)[pix[:, 0], pix[:, 1]], want)
