@@ -280,13 +280,14 @@ def group_embeddings(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> list[n
     radius = cfg.group_radius or 1.5 * cfg.delta_v + 0.5 * (cfg.delta_d - cfg.delta_v)
     while np.count_nonzero(unassigned) >= cfg.min_pixels:
         cand = np.flatnonzero(unassigned)
-        seed = E[cand[len(cand) // 2]]
+        Ec = E[cand]  # gathered once per group
+        seed = Ec[len(cand) // 2]
         for _ in range(3):  # refine the seed to the local mean
-            near = cand[np.linalg.norm(E[cand] - seed, axis=1) < radius]
-            if not len(near):
+            near = np.linalg.norm(Ec - seed, axis=1) < radius
+            if not near.any():
                 break
-            seed = E[near].mean(axis=0)
-        members = cand[np.linalg.norm(E[cand] - seed, axis=1) < radius]
+            seed = Ec[near].mean(axis=0)
+        members = cand[np.linalg.norm(Ec - seed, axis=1) < radius]
         if len(members) == 0:
             members = cand[:1]
         unassigned[members] = False
@@ -523,17 +524,21 @@ def _absorb_small_groups(lab: np.ndarray, min_area: int) -> np.ndarray:
         lab: (H, W) int labels, 0 = background.
         min_area: Smallest instance the post-filter keeps, px.
     """
-    from scipy import ndimage
+    import cv2
 
     area = np.bincount(lab.ravel())
     small = (area < min_area) & (area > 0)
     small[0] = False
     if not small.any() or small[1:].all():
         return lab
-    pieces, _ = ndimage.label(small[lab], structure=np.ones((3, 3), bool))
+    # 8-connected pieces and their boxes; each piece reads only `lab`, so their order is free
+    n, pieces, stats, _ = cv2.connectedComponentsWithStats(
+        small[lab].astype(np.uint8), connectivity=8, ltype=cv2.CV_32S
+    )
     out = lab.copy()
-    for k, box in enumerate(ndimage.find_objects(pieces), start=1):
-        sl, piece, ring = _piece_ring(pieces, k, box)
+    for k in range(1, n):
+        x, y, bw, bh = (int(v) for v in stats[k, :4])
+        sl, piece, ring = _piece_ring(pieces, k, (slice(y, y + bh), slice(x, x + bw)))
         nb = lab[sl][ring]
         nb = nb[(nb > 0) & ~small[nb]]
         if len(np.unique(nb)) >= 2:  # where two cables meet: their crossing
@@ -559,6 +564,25 @@ def _piece_ring(
     return sl, piece, ring
 
 
+def _boxes(pieces: np.ndarray, ids: np.ndarray) -> dict[int, tuple[slice, slice]]:
+    """Bounding boxes, as ``ndimage.find_objects`` gives them, of the pieces ``ids`` of an
+    (H, W) int label image, from their own pixels only (a few hundred, where ``find_objects``
+    reads the whole image)."""
+    want = np.zeros(int(pieces.max()) + 1, bool)
+    want[ids] = True
+    flat = np.flatnonzero(want[pieces])
+    labels = pieces.ravel()[flat]
+    order = np.argsort(labels, kind="stable")
+    labels, (rows, cols) = labels[order], np.divmod(flat[order], pieces.shape[1])
+    starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])
+    r0, r1 = np.minimum.reduceat(rows, starts), np.maximum.reduceat(rows, starts)
+    c0, c1 = np.minimum.reduceat(cols, starts), np.maximum.reduceat(cols, starts)
+    return {
+        int(k): (slice(int(a), int(b) + 1), slice(int(c), int(d) + 1))
+        for k, a, b, c, d in zip(labels[starts], r0, r1, c0, c1, strict=True)
+    }
+
+
 def _absorb_small_pieces(lab: np.ndarray, min_piece: int) -> np.ndarray:
     """Reassign connected pieces under ``min_piece`` px to the label they border most.
 
@@ -566,7 +590,6 @@ def _absorb_small_pieces(lab: np.ndarray, min_piece: int) -> np.ndarray:
         lab: (H, W) int labels, 0 = background.
         min_piece: Smallest piece kept as it is, px.
     """
-    from scipy import ndimage
     from skimage.measure import label as cc_label
 
     cc = cc_label(lab, background=0, connectivity=2)  # one pass: same-label 8-connected pieces
@@ -576,9 +599,9 @@ def _absorb_small_pieces(lab: np.ndarray, min_piece: int) -> np.ndarray:
     if not len(small):
         return lab
     out = lab.copy()
-    objs = ndimage.find_objects(cc)
+    boxes = _boxes(cc, small)
     for c in small:
-        sl, piece, ring = _piece_ring(cc, c, objs[c - 1])
+        sl, piece, ring = _piece_ring(cc, c, boxes[c])
         own = lab[sl][piece][0]
         nb = out[sl][ring]
         nb = nb[(nb > 0) & (nb != own)]
