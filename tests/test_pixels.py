@@ -34,3 +34,17 @@ def test_code_image_is_the_ring_code_of_every_pixel() -> None:
         pix = np.argwhere(a)
         want = centerline._ring_codes(np.pad(a, 1), pix)
         assert np.array_equal(centerline._code_image(a)[pix[:, 0], pix[:, 1]], want)
+
+
+def test_label_boxes_match_find_objects() -> None:
+    from scipy import ndimage
+
+    rng = np.random.default_rng(7)
+    for a in _masks(rng):
+        lab, n = ndimage.label(a, structure=np.ones((3, 3), bool))
+        want = ndimage.find_objects(lab)
+        ids = np.arange(1, n + 1)[rng.random(n) < 0.6]
+        got = pixels.label_boxes(lab, ids)
+        assert sorted(got) == [int(i) for i in ids]
+        assert all(got[int(i)] == want[i - 1] for i in ids)
+    assert pixels.label_boxes(np.zeros((3, 3), np.int32), np.array([1])) == {}

@@ -531,14 +531,13 @@ def _absorb_small_groups(lab: np.ndarray, min_area: int) -> np.ndarray:
     small[0] = False
     if not small.any() or small[1:].all():
         return lab
-    # 8-connected pieces and their boxes; each piece reads only `lab`, so their order is free
-    n, pieces, stats, _ = cv2.connectedComponentsWithStats(
-        small[lab].astype(np.uint8), connectivity=8, ltype=cv2.CV_32S
-    )
+    # 8-connected pieces (OpenCV's labelling: several times faster than with its statistics);
+    # each piece reads only `lab`, so their order is free
+    n, pieces = cv2.connectedComponents(small[lab].astype(np.uint8), connectivity=8)
     out = lab.copy()
+    boxes = pixels.label_boxes(pieces, np.arange(1, n))
     for k in range(1, n):
-        x, y, bw, bh = (int(v) for v in stats[k, :4])
-        sl, piece, ring = _piece_ring(pieces, k, (slice(y, y + bh), slice(x, x + bw)))
+        sl, piece, ring = _piece_ring(pieces, k, boxes[k])
         nb = lab[sl][ring]
         nb = nb[(nb > 0) & ~small[nb]]
         if len(np.unique(nb)) >= 2:  # where two cables meet: their crossing
@@ -564,25 +563,6 @@ def _piece_ring(
     return sl, piece, ring
 
 
-def _boxes(pieces: np.ndarray, ids: np.ndarray) -> dict[int, tuple[slice, slice]]:
-    """Bounding boxes, as ``ndimage.find_objects`` gives them, of the pieces ``ids`` of an
-    (H, W) int label image, from their own pixels only (a few hundred, where ``find_objects``
-    reads the whole image)."""
-    want = np.zeros(int(pieces.max()) + 1, bool)
-    want[ids] = True
-    flat = np.flatnonzero(want[pieces])
-    labels = pieces.ravel()[flat]
-    order = np.argsort(labels, kind="stable")
-    labels, (rows, cols) = labels[order], np.divmod(flat[order], pieces.shape[1])
-    starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])
-    r0, r1 = np.minimum.reduceat(rows, starts), np.maximum.reduceat(rows, starts)
-    c0, c1 = np.minimum.reduceat(cols, starts), np.maximum.reduceat(cols, starts)
-    return {
-        int(k): (slice(int(a), int(b) + 1), slice(int(c), int(d) + 1))
-        for k, a, b, c, d in zip(labels[starts], r0, r1, c0, c1, strict=True)
-    }
-
-
 def _absorb_small_pieces(lab: np.ndarray, min_piece: int) -> np.ndarray:
     """Reassign connected pieces under ``min_piece`` px to the label they border most.
 
@@ -599,7 +579,7 @@ def _absorb_small_pieces(lab: np.ndarray, min_piece: int) -> np.ndarray:
     if not len(small):
         return lab
     out = lab.copy()
-    boxes = _boxes(cc, small)
+    boxes = pixels.label_boxes(cc, small)
     for c in small:
         sl, piece, ring = _piece_ring(cc, c, boxes[c])
         own = lab[sl][piece][0]

@@ -101,10 +101,8 @@ def split_by_colour(
             lut[near[core]] = group[core]
             group[rest] = lut[near[rest]]
         for k in (1, 2):  # small pieces of one group go to the other
-            n, cc, st, _ = cv2.connectedComponentsWithStats(
-                (group == k).astype(np.uint8), connectivity=8
-            )
-            small = st[:, cv2.CC_STAT_AREA] < min_area / 4
+            n, cc = cv2.connectedComponents((group == k).astype(np.uint8), connectivity=8)
+            small = np.bincount(cc.ravel(), minlength=n) < min_area / 4
             small[0] = False  # the background of this group
             group[small[cc]] = 3 - k
         parts = [group == 1, group == 2]

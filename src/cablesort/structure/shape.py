@@ -60,13 +60,13 @@ def fill_thin_holes(crop: np.ndarray, depth: float) -> tuple[np.ndarray, bool]:
     pad = np.pad(crop, 1)
     back = (~pad).astype(np.uint8)
     # 4-connected background: the holes of an 8-connected mask; label 1 is the outside
-    n, holes, stats, _ = cv2.connectedComponentsWithStats(back, connectivity=4)
+    n, holes = cv2.connectedComponents(back, connectivity=4)  # its statistics are slow
     if n <= 2:
         return crop, False
     # a hole is deep when one of its pixels lies at least ``depth`` from the mask
     deep = np.zeros(n, bool)
     deep[holes[(holes > 1) & (cv2.distanceTransform(back, cv2.DIST_L2, 5) >= depth)]] = True
-    wide = deep & (stats[:, cv2.CC_STAT_AREA] >= MIN_HOLE_PX)
+    wide = deep & (np.bincount(holes.ravel(), minlength=n) >= MIN_HOLE_PX)
     wide[:2] = False
     gap = ~wide
     gap[:2] = False

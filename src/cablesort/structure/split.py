@@ -327,18 +327,17 @@ def _pair_arms(
     chains = DisjointSet(range(n + 1))
     bridges: list[tuple[int, np.ndarray, np.ndarray]] = []
     cos_max = -np.cos(np.deg2rad(cfg.max_bend_deg))  # outward tangents nearly opposite
-    n_regions, regions, stats, _ = cv2.connectedComponentsWithStats(
-        inside.astype(np.uint8), connectivity=8
-    )
+    n_regions, regions = cv2.connectedComponents(inside.astype(np.uint8), connectivity=8)
     n_regions -= 1
+    boxes = pixels.label_boxes(regions, np.arange(1, n_regions + 1))
     region_arms: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}
     open_arms: list[tuple[int, tuple[int, np.ndarray, np.ndarray]]] = []  # (region, arm)
     members = None  # each branch's pixels, for the colour test
     model = _model(cfg) if colour is not None else None
     reach = _arm_reach(width)
     for g in range(1, n_regions + 1):
-        x, y, bw, bh = (int(v) for v in stats[g, :4])
-        arms = _arms_in_box(branches, regions, g, (y, y + bh, x, x + bw), reach)
+        ys, xs = boxes[g]
+        arms = _arms_in_box(branches, regions, g, (ys.start, ys.stop, xs.start, xs.stop), reach)
         long_arms = [a for a in arms if not spur[a[0]]]
         bend = len(long_arms) == 2 < len(arms)  # spurs aside, one cable bending here
         if bend:
