@@ -41,6 +41,9 @@ def test_label_boxes_match_find_objects() -> None:
 
     rng = np.random.default_rng(7)
     for a in _masks(rng):
+        if not a.size:
+            assert pixels.label_boxes(a.astype(np.int32), np.array([1])) == {}
+            continue
         lab, n = ndimage.label(a, structure=np.ones((3, 3), bool))
         want = ndimage.find_objects(lab)
         ids = np.arange(1, n + 1)[rng.random(n) < 0.6]

@@ -36,6 +36,8 @@ def label_boxes(labels: np.ndarray, ids: np.ndarray) -> dict[int, tuple[slice, s
         ``{id: (row slice, column slice)}``, each as ``scipy.ndimage.find_objects`` gives it,
         for the ids that have pixels.
     """
+    if not labels.size:
+        return {}
     want = np.zeros(int(labels.max()) + 1, bool)
     ids = np.asarray(ids, np.int64)
     want[ids[(ids >= 0) & (ids < len(want))]] = True
