@@ -1,9 +1,8 @@
-"""The fast pixel-index helpers give NumPy's own results, and the ring-code image the ring codes."""
+"""The fast pixel-index helpers give NumPy's and SciPy's own results."""
 
 import numpy as np
 
 from cablesort import pixels
-from cablesort.structure import centerline
 
 
 def _masks(rng: np.random.Generator, n: int = 60):
@@ -26,14 +25,6 @@ def test_nonzero_and_argwhere_match_numpy() -> None:
         assert np.array_equal(got, want)
     empty = np.zeros((4, 5), bool)
     assert pixels.argwhere(empty).shape == (0, 2)
-
-
-def test_code_image_is_the_ring_code_of_every_pixel() -> None:
-    rng = np.random.default_rng(6)
-    for a in _masks(rng):
-        pix = np.argwhere(a)
-        want = centerline._ring_codes(np.pad(a, 1), pix)
-        assert np.array_equal(centerline._code_image(a)[pix[:, 0], pix[:, 1]], want)
 
 
 def test_label_boxes_match_find_objects() -> None:

@@ -195,26 +195,15 @@ def _ring_codes(pad: np.ndarray, pix: np.ndarray) -> np.ndarray:
     return code
 
 
-# correlation kernel whose response at a pixel is its ring code (bit k: neighbour _RING[k])
-_RING_KERNEL = np.zeros((3, 3), np.float32)
-for _k, (_dr, _dc) in enumerate(_RING):
-    _RING_KERNEL[1 + _dr, 1 + _dc] = 1 << _k
-
-
-def _code_image(skel: np.ndarray) -> np.ndarray:
-    """(H, W) uint8 ring code of every pixel of an (H, W) bool skeleton (pixels outside it count
-    as not skeleton): :func:`_ring_codes` of all pixels at once, one 3 × 3 correlation (exact:
-    the sums are integers up to 255)."""
-    u8 = np.ascontiguousarray(skel, dtype=np.uint8)
-    code = cv2.filter2D(u8, cv2.CV_32F, _RING_KERNEL, borderType=cv2.BORDER_CONSTANT)
-    return code.astype(np.uint8)
-
-
 def skeleton_ends(skel: np.ndarray) -> np.ndarray:
     """(H, W) bool: the skeleton pixels that end it, those whose 8 neighbours hold at most one
     run of skeleton (a tip, also where it ends in a small triangle or a 2 × 2 block)."""
-    skel = np.asarray(skel, bool)
-    return skel & (_BRANCHES[_code_image(skel)] <= 1)
+    pad = np.pad(np.asarray(skel, bool), 1)
+    pix = pixels.argwhere(pad[1:-1, 1:-1])
+    out = np.zeros(pad[1:-1, 1:-1].shape, bool)
+    end = _BRANCHES[_ring_codes(pad, pix)] <= 1
+    out[pix[end, 0], pix[end, 1]] = True
+    return out
 
 
 def prune_free_ends(skel: np.ndarray, passes: int) -> np.ndarray | None:
@@ -268,7 +257,7 @@ def skeleton_junctions(skel: np.ndarray, radius: float) -> np.ndarray:
     pix = pixels.argwhere(skel)
     if len(pix) < 4:
         return np.zeros((0, 2))
-    code = _code_image(skel)[pix[:, 0], pix[:, 1]]
+    code = _ring_codes(np.pad(np.asarray(skel, bool), 1), pix)
     left = pix[(_BRANCHES[code] >= 3) | (_DEGREE[code] >= 4)].astype(float)
     out = []
     while len(left):
