@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import replace
+from dataclasses import asdict, replace
 
 import numpy as np
 import pytest
@@ -242,6 +242,72 @@ def test_init_takes_the_architecture_of_the_checkpoint(tiny_data, tmp_path, caps
     err = capsys.readouterr().err.strip()
     assert rc == 2 and err.endswith("is not a mask2former checkpoint") and "\n" not in err
     assert main([*args, "--out", str(tmp_path / "f"), "--refine", "-1"]) == 2
+
+
+def test_s2d_head_predicts_each_pixel_of_its_two_by_two_block():
+    """The half-resolution head's four logits land on the four pixels of their block: with a
+    head that copies the red channel of the space-to-depth image, the foreground logits are
+    the (normalised) red channel at full resolution, pixel for pixel."""
+    from cablesort.perception.fastseg import FastSegNet
+
+    net = FastSegNet(FastSegCfg(channels=(8, 16, 24), fg_head="s2d", head_channels=4)).eval()
+    conv, out = net.fg_head[0], net.fg_head[-1]
+    with torch.no_grad():
+        conv.weight.zero_()
+        for k in range(4):  # hidden channel k = red of sub-pixel k (s2d channel 4c + k, c = 0)
+            conv.weight[k, 8 + k, 1, 1] = 1.0
+        net.fg_head[1] = torch.nn.Identity()  # no GroupNorm, ReLU: the bare copy
+        net.fg_head[2] = torch.nn.Identity()
+        out.weight.copy_(torch.eye(4)[:, :, None, None])
+        out.bias.zero_()
+        x = torch.randn(2, 3, 64, 96)
+        fg, emb = net(x)
+    assert fg.shape == (2, 64, 96) and emb.shape == (2, 6, 32, 48)
+    assert torch.allclose(fg, x[:, 0], atol=1e-6)
+    assert not hasattr(net, "full") and net.replaced == ("full.", "squeeze.", "fg.")
+
+
+def test_a_new_head_trains_alone_on_an_unchanged_network(tiny_data, tmp_path, capsys):
+    """``train --init CK --fg-head s2d --train-only fg_head``: the old head's weights are left
+    out on purpose, the new head trains, every other weight and so the embeddings stay exactly
+    CK's; a prefix that names no weight and a bad head size are one-line errors."""
+    from cablesort.cli import main
+    from cablesort.perception.fastseg import FastSegNet
+    from cablesort.perception.train import init_weights
+
+    arch = FastSegCfg(width=160, channels=(8, 16, 24))
+    torch.manual_seed(1)
+    base = FastSegNet(arch)
+    torch.save({"model": base.state_dict(), "cfg": asdict(arch)}, tmp_path / "base.pt")
+    args = ["train", "--data", str(tiny_data / "ds"), "--steps", "3", "--batch", "1"]
+    init = ["--init", str(tmp_path / "base.pt"), "--fg-head", "s2d", "--head-channels", "8"]
+    run = tmp_path / "run"
+    assert main([*args, "--out", str(run), *init, "--train-only", "fg_head", "--lr", "0.05"]) == 0
+    seg = FastSeg.from_checkpoint(run / "last.pt")
+    assert (seg.cfg.fg_head, seg.cfg.head_channels) == ("s2d", 8)
+    new, old = seg.net.state_dict(), base.state_dict()
+    body = [k for k in new if not k.startswith("fg_head.")]
+    assert body and all(torch.equal(new[k], old[k]) for k in body)
+    fresh = FastSegNet(seg.cfg)
+    init_weights(fresh, tmp_path / "base.pt")  # the head as it started
+    assert not torch.equal(new["fg_head.0.weight"], fresh.state_dict()["fg_head.0.weight"])
+    x = torch.randn(1, 3, 96, 160)
+    with torch.no_grad():
+        # (the loaded network runs channels-last: the same weights, float rounding apart)
+        assert torch.allclose(seg.net(x)[1], base.eval()(x)[1], atol=1e-5)
+    assert FastSeg.from_checkpoint(run / "best.pt").meta["train_only"] == ["fg_head"]
+    capsys.readouterr()
+    rc = main([*args, "--out", str(tmp_path / "b"), *init, "--train-only", "nosuch"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "--train-only" in err and "names no weight" in err and "\n" not in err
+    rc = main([*args, "--out", str(tmp_path / "c"), *init[:4], "--head-channels", "6"])
+    assert rc == 2 and "--head-channels" in capsys.readouterr().err
+    # the other way round: a full-head network from an s2d checkpoint drops the s2d head
+    full = FastSegNet(arch)
+    assert init_weights(full, run / "last.pt") == [
+        "full.0.weight", "full.1.weight", "full.1.bias", "squeeze.weight", "squeeze.bias",
+        "fg.0.weight", "fg.1.weight", "fg.1.bias", "fg.3.weight", "fg.3.bias",
+    ]  # fmt: skip
 
 
 def test_val_every_sets_when_the_hold_out_is_scored(tiny_data, tmp_path, capsys):

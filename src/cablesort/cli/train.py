@@ -27,6 +27,10 @@ ONLY_FOR: dict[str, tuple[str, ...]] = {
     "refine": ("fastseg",),
     "mono": ("fastseg",),
     "fg_loss": ("fastseg",),
+    "fg_head": ("fastseg",),
+    "head_channels": ("fastseg",),
+    "head_layers": ("fastseg",),
+    "train_only": _STEPPED,
 }
 """The options that only some models take (argparse ``dest`` -> models): any other model given
 one away from its default is a one-line error rather than an option silently ignored."""
@@ -133,6 +137,32 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "in training and at inference (recorded in the checkpoint)",
     )
     p.add_argument(
+        "--fg-head",
+        default=None,
+        choices=["full", "s2d"],
+        help="fastseg: full (a full-resolution foreground branch; default, or --init's) or s2d "
+        "(a half-resolution head on the image's 2x2 space-to-depth: faster)",
+    )
+    p.add_argument(
+        "--head-channels",
+        type=int,
+        default=None,
+        help="fastseg, s2d head: channels of its 3x3 convolutions (default 16, or --init's)",
+    )
+    p.add_argument(
+        "--head-layers",
+        type=int,
+        default=None,
+        help="fastseg, s2d head: its 3x3 convolutions (default 1, or --init's)",
+    )
+    p.add_argument(
+        "--train-only",
+        nargs="+",
+        default=None,
+        help="train only the weights whose names start with these prefixes (e.g. fg_head: a "
+        "new head on --init's network, the rest kept exactly)",
+    )
+    p.add_argument(
         "--fg-loss",
         default="dice",
         choices=["dice", "lovasz"],
@@ -161,16 +191,22 @@ def _run_yolo(a: argparse.Namespace) -> None:
 
 
 def _model_cfg(a: argparse.Namespace):
-    """The architecture: --init's, changed by --deep-channels / --refine / --mono (fastseg)."""
+    """The architecture: --init's, changed by --deep-channels / --refine / --mono /
+    --fg-head / --head-channels / --head-layers (fastseg)."""
     from cablesort.perception.trainers import init_arch
 
     model_cfg = None if a.init is None else init_arch(a.model, a.init)
-    if a.deep_channels is None and a.refine is None and not a.mono:
+    head = (a.fg_head, a.head_channels, a.head_layers)
+    if a.deep_channels is None and a.refine is None and not a.mono and head == (None,) * 3:
         return model_cfg
     if a.model != "fastseg":
-        raise CableSortError("--deep-channels, --refine, --mono: fastseg only")
+        raise CableSortError("--deep-channels, --refine, --mono, --fg-head: fastseg only")
     if (a.refine or 0) < 0 or any(c < 4 or c % 4 for c in a.deep_channels or ()):
         raise CableSortError("--refine >= 0; --deep-channels: multiples of 4 (GroupNorm)")
+    if a.head_channels is not None and (a.head_channels < 4 or a.head_channels % 4):
+        raise CableSortError(f"--head-channels: a multiple of 4 (GroupNorm), got {a.head_channels}")
+    if a.head_layers is not None and a.head_layers < 1:
+        raise CableSortError(f"--head-layers: at least 1, got {a.head_layers}")
     from dataclasses import replace
 
     from cablesort.perception.fastseg import FastSegCfg
@@ -181,6 +217,9 @@ def _model_cfg(a: argparse.Namespace):
         deep_channels=base.deep_channels if a.deep_channels is None else tuple(a.deep_channels),
         refine=base.refine if a.refine is None else a.refine,
         mono=base.mono or a.mono,
+        fg_head=a.fg_head or base.fg_head,
+        head_channels=a.head_channels or base.head_channels,
+        head_layers=a.head_layers or base.head_layers,
     )
 
 
@@ -233,6 +272,7 @@ def run(a: argparse.Namespace) -> None:
         grey=a.grey,
         defocus=a.defocus,
         workers=a.workers,
+        train_only=tuple(a.train_only or ()),
     )
     log = train_model(adapter, a.data, a.out, cfg, init=a.init)
     print(f"trained to step {log.get('step')}: {log} -> {a.out}/best.pt, {a.out}/last.pt")

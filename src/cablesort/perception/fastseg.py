@@ -64,7 +64,17 @@ class FastSegCfg:
             unchanged (``FastSegNet.load_state_dict(..., strict=False)``).
         refine: Residual blocks on the decoder's half-resolution output (before the embedding
             and the foreground branch), each starting at zero like the context levels.
-        full_channels: Channels of the full-resolution foreground branch.
+        full_channels: Channels of the full-resolution foreground branch (``fg_head``
+            "full").
+        fg_head: How the full-resolution foreground is predicted. ``"full"``: a branch at full
+            resolution (a 3 → ``full_channels`` convolution of the image, joined with the
+            upsampled decoder output by one more convolution). ``"s2d"``: a head at half
+            resolution on the decoder output and the image's 2 × 2 space-to-depth (its 12
+            channels hold every full-resolution pixel), whose last convolution gives each 2 × 2
+            block's four logits (pixel shuffle): no full-resolution feature map at all.
+        head_channels: Channels of the ``"s2d"`` head's 3 × 3 convolutions.
+        head_layers: 3 × 3 convolutions (each with GroupNorm and ReLU) of the ``"s2d"`` head
+            before its 1 × 1 output convolution.
         embed_dim: Instance embedding size.
         delta_v: Pull margin of the embedding loss (and the grouping radius at inference).
         delta_d: Push margin between instance means.
@@ -99,6 +109,9 @@ class FastSegCfg:
     deep_channels: tuple[int, ...] = ()
     refine: int = 0
     full_channels: int = 8
+    fg_head: str = "full"
+    head_channels: int = 16
+    head_layers: int = 1
     embed_dim: int = 6
     delta_v: float = 0.5
     delta_d: float = 2.0
@@ -130,6 +143,9 @@ def cfg_from_dict(d: dict[str, Any]) -> FastSegCfg:
             "post": PostFilterCfg(**d["post"]),
         }
     )
+
+
+FG_HEADS = ("full", "s2d")
 
 
 def _block(cin: int, cout: int) -> nn.Sequential:
@@ -175,6 +191,24 @@ class FastSegNet(nn.Module):
             [_residual(dch[i + 1] + dch[i], dch[i]) for i in range(len(cfg.deep_channels))]
         )
         self.refine = nn.ModuleList([_residual(ch[0], ch[0]) for _ in range(cfg.refine)])
+        if cfg.fg_head not in FG_HEADS:
+            raise SpecError("fg_head", f"one of {', '.join(FG_HEADS)}, got {cfg.fg_head!r}")
+        self.fg_head_kind = cfg.fg_head
+        self.replaced: tuple[str, ...] = ()
+        """Weight-name prefixes of the other foreground head: a checkpoint's weights that this
+        network drops on purpose when it starts from one (``cablesort train --init``)."""
+        if cfg.fg_head == "s2d":
+            hc, layers = cfg.head_channels, []
+            for i in range(max(1, cfg.head_layers)):
+                layers += [
+                    nn.Conv2d(ch[0] + 12 if i == 0 else hc, hc, 3, padding=1, bias=False),
+                    nn.GroupNorm(4, hc),
+                    nn.ReLU(inplace=True),
+                ]
+            self.fg_head = nn.Sequential(*layers, nn.Conv2d(hc, 4, 1))
+            self.replaced = ("full.", "squeeze.", "fg.")
+            return
+        self.replaced = ("fg_head.",)
         self.full = nn.Sequential(
             nn.Conv2d(3, fc, 3, padding=1, bias=False), nn.GroupNorm(4, fc), nn.ReLU(inplace=True)
         )
@@ -199,6 +233,10 @@ class FastSegNet(nn.Module):
             x = cat_conv(self.up[i], x, skips[i])
         for blk in self.refine:
             x = x + blk(x)
+        if self.fg_head_kind == "s2d":
+            # (B, 12, H/2, W/2): channel 4c + 2i + j holds colour c of pixel (2y + i, 2x + j)
+            logits4 = cat_conv(self.fg_head, x, F.pixel_unshuffle(img, 2))
+            return F.pixel_shuffle(logits4, 2)[:, 0], self.emb(x)
         up = upsample_bilinear(self.squeeze(x), img.shape[-2:])
         fg = cat_conv(self.fg, up, self.full(img))[:, 0]
         return fg, self.emb(x)
@@ -353,7 +391,7 @@ class FastSeg:
         import cv2
 
         h, w = rgb.shape[:2]
-        w0 = self.net.full[0].weight
+        w0 = self.net.enc[0][0].weight
         if self.cfg.mono:
             rgb = to_mono(rgb)
         x = to_tensor(rgb, net_size(h, w, self.cfg.width)).to(w0.device)

@@ -41,6 +41,7 @@ __all__ = [
     "draw_probs",
     "evaluate",
     "init_weights",
+    "trainable",
     "train_model",
 ]
 
@@ -76,6 +77,10 @@ class TrainCfg:
         workers: Processes that read and augment the next batches while the network steps
             (:mod:`cablesort.perception.batches`; 0: each batch here, before its step). Every
             step's batch is the same whatever this is.
+        train_only: Weight-name prefixes (e.g. ``("fg_head",)``): only the weights under them
+            train, every other weight stays as ``--init`` gave it (a new head on a trained
+            network: the rest of its outputs stay exactly the same). Empty: every weight
+            trains.
     """
 
     steps: int = 2000
@@ -94,6 +99,7 @@ class TrainCfg:
     grey: float = 0.1
     defocus: float = 0.0
     workers: int = 0
+    train_only: tuple[str, ...] = ()
 
 
 def torch_device(name: str) -> torch.device:
@@ -195,17 +201,44 @@ def init_weights(net: torch.nn.Module, path: str | Path) -> list[str]:
     """Start ``net`` from a checkpoint's weights (a model checkpoint or a run's ``last.pt``).
 
     Layers the checkpoint lacks (e.g. a context level added since) keep their fresh
-    initialisation; they are returned.
+    initialisation; they are returned. Weights under the prefixes that ``net.replaced`` names
+    (a network built with another head than the checkpoint's) are left out on purpose.
 
     Raises:
         SpecError: missing/unreadable file, or weights this network has no place for.
     """
-    missing, unexpected = read_checkpoint(
-        path, "--init", "cannot start from", lambda ck: net.load_state_dict(ck["model"], False)
-    )
+    replaced = tuple(getattr(net, "replaced", ()))
+
+    def load(ck: dict[str, Any]) -> Any:
+        kept = {k: v for k, v in ck["model"].items() if not k.startswith(replaced)}
+        return net.load_state_dict(kept, False)
+
+    missing, unexpected = read_checkpoint(path, "--init", "cannot start from", load)
     if unexpected:
         raise SpecError("--init", f"{path} has weights this network lacks: {unexpected[:3]}")
     return list(missing)
+
+
+def trainable(net: torch.nn.Module, prefixes: tuple[str, ...]) -> list[torch.nn.Parameter]:
+    """The parameters that train: all of them without ``prefixes``, else only those whose names
+    start with one (the others get ``requires_grad = False``).
+
+    Raises:
+        SpecError: a prefix that names no weight of this network.
+    """
+    if not prefixes:
+        return list(net.parameters())
+    named = list(net.named_parameters())
+    for p in prefixes:
+        if not any(n.startswith(p) for n, _ in named):
+            tops = sorted({n.split(".")[0] for n, _ in named})
+            raise SpecError("--train-only", f"{p!r} names no weight (layers: {', '.join(tops)})")
+    out = []
+    for n, w in named:
+        w.requires_grad_(n.startswith(prefixes))
+        if w.requires_grad:
+            out.append(w)
+    return out
 
 
 def train_model(
@@ -231,7 +264,8 @@ def train_model(
     run = Path(run)
     run.mkdir(parents=True, exist_ok=True)
     net = adapter.net.to(device)
-    opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-4)
+    params = trainable(net, cfg.train_only)
+    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=1e-4)
     step, best = 0, -1.0
     seeds = sorted(i for _, _, i in items)
     meta = {
@@ -251,6 +285,8 @@ def train_model(
         meta["grey"] = cfg.grey
     if cfg.defocus > 0:
         meta["defocus"] = cfg.defocus
+    if cfg.train_only:
+        meta["train_only"] = list(cfg.train_only)
     last = run / "last.pt"
     if init is not None and not last.is_file():
         fresh = init_weights(net, init)
@@ -283,7 +319,7 @@ def train_model(
         loss, parts = loss_of(next(batches))
         opt.zero_grad()
         loss.backward()
-        torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
+        torch.nn.utils.clip_grad_norm_(params, 10.0)
         opt.step()
         sched.step()
         step += 1
