@@ -42,6 +42,7 @@ __all__ = [
     "FastSeg",
     "discriminative_loss",
     "instances_from_outputs",
+    "split_by_embedding",
     "DEFAULT_CHECKPOINT",
     "DEFAULT_MONO_CHECKPOINT",
 ]
@@ -99,6 +100,11 @@ class FastSegCfg:
             edge join it, and instances on one straight-through chain of the foreground's
             skeleton whose colours agree merge (:func:`cablesort.perception.segmenter.
             merge_fragments`; what ``fastseg+geo`` adds to a checkpoint without it).
+        embed_split: Last, an instance whose inner pixels' embeddings form two groups at
+            least this far apart (2-means centres, embedding units), each of which looks like a
+            cable, is cut in two (:func:`split_by_embedding`: two same-coloured cables the
+            grouping radius took as one). 0: off, and ``+geo`` turns it on
+            (``ContinuationCfg.embed_split``); negative: off, also under ``+geo``.
         mono: The network sees the image's luma only (a model for monochrome cameras): every
             input, in training and at inference, is turned to grey (:func:`to_mono`) before
             it; the post-steps still see the image as given.
@@ -125,6 +131,7 @@ class FastSegCfg:
     split_rejoin: float = 0.0
     small_join: bool = True
     geo_merge: bool = False
+    embed_split: float = 0.0
     mono: bool = False
     post: PostFilterCfg = field(default_factory=lambda: PostFilterCfg(min_score=0.5, min_area=60))
 
@@ -493,7 +500,45 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
         post = replace(cfg.post, split_junctions=False)
     if cfg.small_join:  # after the split: a patch joined first would change its junctions
         insts = _join_small_groups(insts, min_area)
-    return postfilter(insts, post)
+    insts = postfilter(insts, post)
+    if cfg.embed_split > 0:
+        insts = split_by_embedding(emb, insts, cfg.embed_split)
+    return insts
+
+
+def split_by_embedding(emb: np.ndarray, insts: list[Instance], min_dist: float) -> list[Instance]:
+    """``insts`` with each instance whose inner pixels' embeddings form two cable-like groups
+    at least ``min_dist`` apart cut in two (the colour split's 2-means and cable tests,
+    :func:`cablesort.structure.colour_split.split_in_two`, on the embedding instead of the
+    colour); the parts keep the instance's score and label.
+
+    One instance's pixels lie within the pull margin ``delta_v`` of their mean once the loss is
+    met, so two of its sub-groups have centres under ``2 delta_v`` apart; two same-coloured
+    cables the grouping radius took as one often lie further apart than that.
+
+    Args:
+        emb: (D, h, w) embeddings (half the image's resolution); bilinearly upsampled to the
+            masks' size once, when an instance is first large enough to test.
+        insts: Instances, (H, W) masks.
+        min_dist: Least distance of the two centres, embedding units.
+    """
+    import cv2
+
+    from cablesort.structure.colour_split import split_in_two
+
+    if not insts:
+        return insts
+    H, W = insts[0].mask.shape
+    full: list[np.ndarray] = []
+
+    def features(r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        if not full:
+            hwd = np.ascontiguousarray(emb.transpose(1, 2, 0), np.float32)
+            full.append(cv2.resize(hwd, (W, H), interpolation=cv2.INTER_LINEAR))
+        return full[0][r0:r1, c0:c1]
+
+    parts = split_in_two([i.mask for i in insts], features, min_dist)
+    return [Instance(p, i.score, i.label) for i, ps in zip(insts, parts, strict=True) for p in ps]
 
 
 def _join_small_groups(insts: list[Instance], min_area: int) -> list[Instance]:

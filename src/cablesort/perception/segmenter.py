@@ -137,11 +137,24 @@ class GeometricMerge:
         self.inner = inner
         self.cfg = cfg or ContinuationCfg()
         self.name = f"{inner.name}+geo"
+        use_embedding_split(inner, self.cfg.embed_split)
 
     def predict(self, rgb: np.ndarray) -> list[Instance]:
         """Instances of an (H, W, 3) uint8 RGB image, fragments of one cable merged, two-colour
         instances cut."""
         return merge_fragments(rgb, self.inner.predict(rgb), self.cfg)
+
+
+def use_embedding_split(seg: Segmenter, min_dist: float) -> None:
+    """Turn on the embedding split (``FastSegCfg.embed_split``) of a segmenter that has one
+    (fastseg, and its mono twin), unless its checkpoint already sets it; others are left
+    as they are."""
+    from dataclasses import replace
+
+    for s in (seg, getattr(seg, "mono_twin", None)):
+        cfg = getattr(s, "cfg", None)
+        if s is not None and hasattr(cfg, "embed_split") and not cfg.embed_split:
+            s.cfg = replace(cfg, embed_split=min_dist)
 
 
 def merge_fragments(

@@ -21,6 +21,8 @@ the junction split asks of a chain). Otherwise the instance stays whole.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import cv2
 import numpy as np
 
@@ -28,7 +30,7 @@ from cablesort.structure.centerline import half_thickness
 from cablesort.structure.continuation import ContinuationCfg, _mask_box, image_lab
 from cablesort.structure.shape import length_in_widths
 
-__all__ = ["split_by_colour", "colour_centres"]
+__all__ = ["split_by_colour", "split_in_two", "colour_centres"]
 
 _MAX_SAMPLES = 2000  # inner pixels the 2-means runs on (a fixed stride); all are then assigned
 
@@ -65,12 +67,42 @@ def split_by_colour(
             already converted.
     """
     cfg = cfg or ContinuationCfg()
+    weight = np.array([cfg.lightness_weight, 1.0, 1.0], np.float32)
+    conv: list[np.ndarray] = [] if lab is None else [lab]
+
+    def colour(r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        if not conv:  # once per image, when first needed
+            conv.append(image_lab(rgb))
+        return conv[0][r0:r1, c0:c1].astype(np.float32) / weight
+
+    return split_in_two(masks, colour, cfg.max_colour_dist, cfg)
+
+
+def split_in_two(
+    masks: list[np.ndarray],
+    features: Callable[[int, int, int, int], np.ndarray],
+    min_dist: float,
+    cfg: ContinuationCfg | None = None,
+) -> list[list[np.ndarray]]:
+    """Per instance, ``[mask]``, or two masks that partition it: its inner pixels' features
+    form two groups (2-means, :func:`colour_centres`) whose centres lie ``min_dist`` or more
+    apart and that both look like cables (the module's tests: area, thickness, length).
+
+    Args:
+        masks: (H, W) bool instance masks.
+        features: ``features(r0, r1, c0, c1)`` is the (r1 - r0, c1 - c0, D) float32 feature
+            image of that box (a colour: :func:`split_by_colour`; an embedding:
+            :func:`cablesort.perception.fastseg.split_by_embedding`).
+        min_dist: The least distance between the two centres, in the features' units.
+        cfg: The cable tests' settings (``min_area`` at 640 px wide and scaled by area,
+            ``colour_split_thin``, ``split.min_chain_widths``).
+    """
+    cfg = cfg or ContinuationCfg()
     out: list[list[np.ndarray]] = []
     if not masks:
         return out
-    W = rgb.shape[1]
+    W = masks[0].shape[1]
     min_area = cfg.min_area * (W / 640.0) ** 2
-    weight = np.array([cfg.lightness_weight, 1.0, 1.0], np.float32)
     kernel = np.ones((3, 3), np.uint8)
     for m in masks:
         out.append([m])
@@ -84,11 +116,9 @@ def split_by_colour(
         core = cv2.erode(mc.astype(np.uint8), kernel).astype(bool)
         if np.count_nonzero(core) < min_area:
             continue
-        if lab is None:  # once per image, when first needed
-            lab = image_lab(rgb)
-        X = lab[r0:r1, c0:c1][core].astype(np.float32) / weight
+        X = np.ascontiguousarray(features(r0, r1, c0, c1)[core], np.float32)
         C = colour_centres(X)
-        if np.linalg.norm(C[0] - C[1]) < cfg.max_colour_dist:
+        if np.linalg.norm(C[0] - C[1]) < min_dist:
             continue
         group = np.zeros(mc.shape, np.int32)  # every inner pixel to the nearer centre
         group[core] = 1 + (((X - C[1]) ** 2).sum(axis=1) < ((X - C[0]) ** 2).sum(axis=1))

@@ -74,6 +74,10 @@ class ContinuationCfg:
             and the result merged once more: same-coloured cables that the embedding gave
             one group. Off in ``+geo``; the ``+chains`` suffix
             (:class:`cablesort.perception.segmenter.ChainSplit`) runs it.
+        embed_split: For a segmenter with an instance embedding (fastseg), ``+geo`` first cuts
+            an instance whose embeddings form two cable-like groups at least this far apart
+            (:func:`cablesort.perception.fastseg.split_by_embedding`; embedding units, chosen
+            on the training hold-outs). 0: off.
     """
 
     max_colour_dist: float = 30.0
@@ -89,6 +93,7 @@ class ContinuationCfg:
     ring_tail_widths: float = 2.0
     ring_join: bool = True
     chain_split: bool = False
+    embed_split: float = 1.3
 
 
 def chain_colour(
