@@ -144,3 +144,56 @@ def test_specks_and_slits_do_not_make_a_page_look_like_a_cable():
     assert length_in_widths(cable) > 25 and long_enough(cable, 10)
     for n in (1, 5, 10, 30):
         assert long_enough(box, n) == (length_in_widths(box) >= n)
+
+
+def _embedding_of(parts: list[np.ndarray], values: list[float], noise: float = 0.1) -> np.ndarray:
+    """(6, H/2, W/2) embeddings: value k along the first axis on part k (half resolution),
+    with noise, 0 elsewhere."""
+    rng = np.random.default_rng(0)
+    emb = rng.normal(0, noise, (6, H // 2, W // 2)).astype(np.float32)
+    for p, v in zip(parts, values, strict=True):
+        half = cv2.resize(p.astype(np.uint8), (W // 2, H // 2), interpolation=cv2.INTER_NEAREST)
+        emb[0][half > 0] += v
+    return emb
+
+
+def test_two_same_coloured_cables_one_mask_are_cut_by_their_embeddings():
+    """Two touching cables of one colour in one mask (the grouping radius took both): their
+    embeddings 2 units apart cut it into the two cables, 1 unit apart (inside the 1.3 bar) do
+    not; one cable stays whole, also when a short stretch at its end has another embedding
+    (too short for a cable)."""
+    from cablesort.perception.fastseg import split_by_embedding
+
+    a, b = _two_touching_cables()
+    one = [Instance(a | b, 0.9, 0)]
+    parts = split_by_embedding(_embedding_of([a, b], [0.0, 2.0]), one, 1.3)
+    assert len(parts) == 2 and all(p.score == 0.9 for p in parts)
+    best = sorted(max(_iou(p.mask, t) for p in parts) for t in (a, b))
+    assert best[0] > 0.9
+    assert len(split_by_embedding(_embedding_of([a, b], [0.0, 1.0]), one, 1.3)) == 1
+    # one cable with one embedding, and one whose end carries a short patch of another: whole
+    cable = [Instance(a, 0.9, 0)]
+    assert len(split_by_embedding(_embedding_of([a], [1.0]), cable, 1.3)) == 1
+    tip = a & (np.arange(W)[None, :] > 420)
+    assert tip.sum() > 0
+    emb = _embedding_of([a & ~tip, tip], [0.0, 3.0])
+    assert len(split_by_embedding(emb, cable, 1.3)) == 1  # the tip is too short for a cable
+
+
+def test_geo_turns_the_embedding_split_on_for_fastseg_and_its_mono_twin():
+    """``fastseg+geo`` cuts by embedding (ContinuationCfg.embed_split), plain fastseg does not,
+    and a checkpoint that sets it negative keeps it off under ``+geo``."""
+    from dataclasses import replace
+
+    from cablesort.perception.fastseg import FastSeg, FastSegCfg, FastSegNet
+    from cablesort.perception.segmenter import GeometricMerge
+
+    seg = FastSeg(FastSegNet(FastSegCfg(channels=(8, 16, 24))), FastSegCfg(channels=(8, 16, 24)))
+    seg.mono_twin = FastSeg(FastSegNet(FastSegCfg(channels=(8, 16, 24))), seg.cfg)
+    assert seg.cfg.embed_split == 0
+    geo = GeometricMerge(seg)
+    assert seg.cfg.embed_split == geo.cfg.embed_split == 1.3
+    assert seg.mono_twin.cfg.embed_split == 1.3
+    off = FastSeg(seg.net, replace(seg.cfg, embed_split=-1.0))
+    GeometricMerge(off)
+    assert off.cfg.embed_split == -1.0
