@@ -517,25 +517,20 @@ def split_by_embedding(emb: np.ndarray, insts: list[Instance], min_dist: float) 
     cables the grouping radius took as one often lie further apart than that.
 
     Args:
-        emb: (D, h, w) embeddings (half the image's resolution); bilinearly upsampled to the
-            masks' size once, when an instance is first large enough to test.
+        emb: (D, h, w) embeddings (half the image's resolution); read bilinearly upsampled to
+            the masks' size, at the pixels the split needs (:func:`_sample_bilinear`).
         insts: Instances, (H, W) masks.
         min_dist: Least distance of the two centres, embedding units.
     """
-    import cv2
-
     from cablesort.structure.colour_split import split_in_two
 
     if not insts:
         return insts
-    H, W = insts[0].mask.shape
-    full: list[np.ndarray] = []
+    shape = insts[0].mask.shape
+    table = np.ascontiguousarray(emb.reshape(emb.shape[0], -1).T)
 
-    def features(r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
-        if not full:
-            hwd = np.ascontiguousarray(emb.transpose(1, 2, 0), np.float32)
-            full.append(cv2.resize(hwd, (W, H), interpolation=cv2.INTER_LINEAR))
-        return full[0][r0:r1, c0:c1]
+    def features(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        return _sample_bilinear(emb, rows, cols, shape, table).astype(np.float32, copy=False)
 
     parts = split_in_two([i.mask for i in insts], features, min_dist)
     return [Instance(p, i.score, i.label) for i, ps in zip(insts, parts, strict=True) for p in ps]
@@ -581,17 +576,22 @@ def _split(
 
 
 def _sample_bilinear(
-    emb: np.ndarray, rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]
+    emb: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    shape: tuple[int, int],
+    table: np.ndarray | None = None,
 ) -> np.ndarray:
     """Embeddings (D, h, w) bilinearly upsampled to ``shape`` (H, W), read only at the given
     full-resolution pixels (pixel centres aligned, as ``cv2.resize``); returns (n, D). Reading
-    a few thousand pixels is ~5 ms cheaper than upsampling all of them."""
+    a few thousand pixels is ~5 ms cheaper than upsampling all of them. ``table``: ``emb`` as
+    a C-ordered (h * w, D) array, for many reads of one image (the same values, faster)."""
     D, h, w = emb.shape
     y = np.clip((rows + 0.5) * (h / shape[0]) - 0.5, 0, h - 1)
     x = np.clip((cols + 0.5) * (w / shape[1]) - 0.5, 0, w - 1)
     y0, x0 = np.minimum(y.astype(np.int64), h - 2), np.minimum(x.astype(np.int64), w - 2)
     fy, fx = (y - y0)[:, None].astype(np.float32), (x - x0)[:, None].astype(np.float32)
-    e = emb.reshape(D, -1).T  # (h*w, D)
+    e = emb.reshape(D, -1).T if table is None else table  # (h*w, D)
     i = y0 * w + x0
     top = e[i] * (1 - fx) + e[i + 1] * fx
     bot = e[i + w] * (1 - fx) + e[i + w + 1] * fx

@@ -26,6 +26,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
+from cablesort import pixels
 from cablesort.structure.centerline import half_thickness
 from cablesort.structure.continuation import ContinuationCfg, _mask_box, image_lab
 from cablesort.structure.shape import length_in_widths
@@ -70,17 +71,17 @@ def split_by_colour(
     weight = np.array([cfg.lightness_weight, 1.0, 1.0], np.float32)
     conv: list[np.ndarray] = [] if lab is None else [lab]
 
-    def colour(r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+    def colour(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         if not conv:  # once per image, when first needed
             conv.append(image_lab(rgb))
-        return conv[0][r0:r1, c0:c1].astype(np.float32) / weight
+        return conv[0][rows, cols].astype(np.float32) / weight
 
     return split_in_two(masks, colour, cfg.max_colour_dist, cfg)
 
 
 def split_in_two(
     masks: list[np.ndarray],
-    features: Callable[[int, int, int, int], np.ndarray],
+    features: Callable[[np.ndarray, np.ndarray], np.ndarray],
     min_dist: float,
     cfg: ContinuationCfg | None = None,
 ) -> list[list[np.ndarray]]:
@@ -90,9 +91,11 @@ def split_in_two(
 
     Args:
         masks: (H, W) bool instance masks.
-        features: ``features(r0, r1, c0, c1)`` is the (r1 - r0, c1 - c0, D) float32 feature
-            image of that box (a colour: :func:`split_by_colour`; an embedding:
-            :func:`cablesort.perception.fastseg.split_by_embedding`).
+        features: ``features(rows, cols)``: the (n, D) float32 features of those (n,) image
+            pixels (a colour: :func:`split_by_colour`; an embedding:
+            :func:`cablesort.perception.fastseg.split_by_embedding`). The 2-means first reads
+            only its samples; every inner pixel is read only where the centres lie far enough
+            apart.
         min_dist: The least distance between the two centres, in the features' units.
         cfg: The cable tests' settings (``min_area`` at 640 px wide and scaled by area,
             ``colour_split_thin``, ``split.min_chain_widths``).
@@ -116,12 +119,14 @@ def split_in_two(
         core = cv2.erode(mc.astype(np.uint8), kernel).astype(bool)
         if np.count_nonzero(core) < min_area:
             continue
-        X = np.ascontiguousarray(features(r0, r1, c0, c1)[core], np.float32)
-        C = colour_centres(X)
+        rows, cols = pixels.nonzero(core)  # row-major, as core's own order
+        step = max(1, int(np.ceil(len(rows) / _MAX_SAMPLES)))  # colour_centres' own stride
+        C = colour_centres(features(rows[::step] + r0, cols[::step] + c0))
         if np.linalg.norm(C[0] - C[1]) < min_dist:
             continue
+        X = features(rows + r0, cols + c0)
         group = np.zeros(mc.shape, np.int32)  # every inner pixel to the nearer centre
-        group[core] = 1 + (((X - C[1]) ** 2).sum(axis=1) < ((X - C[0]) ** 2).sum(axis=1))
+        group[rows, cols] = 1 + (((X - C[1]) ** 2).sum(axis=1) < ((X - C[0]) ** 2).sum(axis=1))
         rest = mc & ~core
         if rest.any():  # rim pixels: the group of the nearest inner pixel
             _, near = cv2.distanceTransformWithLabels(
