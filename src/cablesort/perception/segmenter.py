@@ -129,7 +129,9 @@ class GeometricMerge:
     """Any :class:`Segmenter` whose fragments of one cable are merged by geometric continuation
     through crossings, gated by colour (:mod:`cablesort.structure.continuation`), and whose
     instances holding two cable colours are cut in two (:mod:`cablesort.structure.colour_split`;
-    named ``<name>+geo``)."""
+    named ``<name>+geo``). A segmenter with an instance embedding (fastseg) first cuts the
+    instances whose embeddings hold two cables (:func:`use_embedding_split`; it is set on the
+    wrapped segmenter, which this wrapper owns)."""
 
     def __init__(self, inner: Segmenter, cfg: object | None = None) -> None:
         from cablesort.structure.continuation import ContinuationCfg
