@@ -54,6 +54,32 @@ def test_pieces_of_different_colours_on_one_chain_are_not_merged():
     assert sorted(map(sorted, merge_along_chains(rgb, [first, second]))) == [[0], [1]]
 
 
+def test_embeddings_far_apart_refuse_a_merge_that_grey_cannot():
+    """Two grey pieces on one chain merge by colour alone; with mean embeddings ``embed_veto``
+    (2.0) or more apart they stay two (a grey camera: colour cannot refuse), with closer ones
+    they merge; ``embed_veto`` 0 turns the veto off; ``merge_fragments`` uses the embeddings
+    fastseg puts on its instances on a grey image and not on a colour one."""
+    from cablesort.perception.instance import Instance
+    from cablesort.perception.segmenter import merge_fragments
+
+    poly = _figure_eight()
+    first, second = _thick(poly[:200]), _thick(poly[199:]) & ~_thick(poly[:200])
+    rgb = np.full((H, W, 3), 20, np.uint8)
+    rgb[first | second] = 128
+    pair = [first, second]
+    near, far = [np.zeros(6), np.full(6, 0.5)], [np.zeros(6), np.r_[2.5, np.zeros(5)]]
+    assert sorted(map(sorted, merge_along_chains(rgb, pair))) == [[0, 1]]
+    assert sorted(map(sorted, merge_along_chains(rgb, pair, embeddings=near))) == [[0, 1]]
+    assert sorted(map(sorted, merge_along_chains(rgb, pair, embeddings=far))) == [[0], [1]]
+    off = ContinuationCfg(embed_veto=0.0)
+    assert sorted(map(sorted, merge_along_chains(rgb, pair, off, embeddings=far))) == [[0, 1]]
+    inst = [Instance(m, 0.9, -1, e) for m, e in zip(pair, far, strict=True)]
+    assert len(merge_fragments(rgb, inst)) == 2
+    assert len(merge_fragments(rgb, [Instance(m, 0.9) for m in pair])) == 1
+    rgb[first | second] = (150, 120, 100)  # a colour image: colour decides, not the embedding
+    assert len(merge_fragments(rgb, inst)) == 1
+
+
 def test_one_cable_in_light_and_shade_merges_but_black_and_white_do_not():
     """Shading changes a jacket's lightness along the cable far more than its hue (CIE94's
     textile weighting, k_L = 2): a red cable half in shadow is one cable; a black and a white

@@ -847,3 +847,21 @@ def test_batches_are_the_same_in_workers_and_after_a_resume(tiny_data, tmp_path)
         train_fastseg(tiny_data / "ds", run, tc, arch, progress=False)
         logs.append([json.loads(x)["loss"] for x in (run / "log.jsonl").read_text().splitlines()])
     assert logs[0] == logs[1]
+
+
+def test_fastseg_instances_carry_their_mean_embedding():
+    """``with_embeddings``: the mean of the half-resolution embedding over each mask (a mask
+    thinner than the half-resolution grid still gets one, from the pixels it covers)."""
+    from cablesort.perception.fastseg import with_embeddings
+    from cablesort.perception.instance import Instance
+
+    emb = np.zeros((6, 20, 30), np.float32)
+    emb[0, :, 15:] = 2.0  # right half
+    right = np.zeros((40, 60), bool)
+    right[:, 40:] = True
+    thin = np.zeros((40, 60), bool)
+    thin[11, 5:9] = True  # one odd row: nearest-pixel downsampling keeps none of it
+    a, b = with_embeddings([Instance(right, 0.8, 3), Instance(thin)], emb)
+    assert a.embedding.shape == (6,) and a.embedding[0] == 2.0 and (a.score, a.label) == (0.8, 3)
+    assert b.embedding is not None and b.embedding[0] == 0.0
+    assert Instance(right) == Instance(right, embedding=a.embedding)  # not part of equality

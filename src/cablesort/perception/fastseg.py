@@ -43,6 +43,7 @@ __all__ = [
     "discriminative_loss",
     "instances_from_outputs",
     "split_by_embedding",
+    "with_embeddings",
     "DEFAULT_CHECKPOINT",
     "DEFAULT_MONO_CHECKPOINT",
 ]
@@ -503,7 +504,29 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
     insts = postfilter(insts, post)
     if cfg.embed_split > 0:
         insts = split_by_embedding(emb, insts, cfg.embed_split)
-    return insts
+    return with_embeddings(insts, emb)
+
+
+def with_embeddings(insts: list[Instance], emb: np.ndarray) -> list[Instance]:
+    """``insts`` with :attr:`Instance.embedding` set: the mean of ``emb`` (D, h, w) over each
+    mask taken down to the embedding's size (nearest pixel; the full mask where that leaves
+    nothing)."""
+    import cv2
+
+    h, w = emb.shape[1:]
+    out = []
+    for inst in insts:
+        half = cv2.resize(inst.mask.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
+        on = half.astype(bool)
+        if not on.any():
+            r, c = pixels.nonzero(inst.mask)
+            on = np.zeros((h, w), bool)
+            on[
+                np.minimum(r * h // inst.mask.shape[0], h - 1),
+                np.minimum(c * w // inst.mask.shape[1], w - 1),
+            ] = True
+        out.append(replace(inst, embedding=emb[:, on].mean(axis=1)))
+    return out
 
 
 def split_by_embedding(emb: np.ndarray, insts: list[Instance], min_dist: float) -> list[Instance]:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -20,11 +20,14 @@ class Instance:
         mask: (H, W) bool mask.
         score: Confidence in [0, 1] (1 for ground truth).
         label: Optional id carried along (e.g. the ground-truth cable index), -1 if unknown.
+        embedding: (D,) mean instance embedding, from a segmenter that has one (fastseg), for
+            the post-steps (``+geo``'s chain merge); None otherwise. Not part of equality.
     """
 
     mask: np.ndarray
     score: float = 1.0
     label: int = -1
+    embedding: np.ndarray | None = field(default=None, compare=False, repr=False)
 
 
 def instances_from_coco(

@@ -184,7 +184,12 @@ def merge_fragments(
 
     cfg = cfg or ContinuationCfg()
     lab = image_lab(rgb) if inst else None  # converted once for every step
-    groups = merge_along_chains(rgb, [i.mask for i in inst], cfg, lab)
+    from cablesort.perception.mono import is_mono
+
+    embeddings = [i.embedding for i in inst]
+    # the embedding veto on monochrome images only, where colour cannot refuse a merge
+    have = bool(inst) and all(e is not None for e in embeddings) and is_mono(rgb)
+    groups = merge_along_chains(rgb, [i.mask for i in inst], cfg, lab, embeddings if have else None)
     merged = [
         Instance(
             np.logical_or.reduce([inst[k].mask for k in g]),

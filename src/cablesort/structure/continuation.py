@@ -74,6 +74,12 @@ class ContinuationCfg:
             and the result merged once more: same-coloured cables that the embedding gave
             one group. Off in ``+geo``; the ``+chains`` suffix
             (:class:`cablesort.perception.segmenter.ChainSplit`) runs it.
+        embed_veto: On a monochrome image, two instances whose mean embeddings (where the
+            segmenter gives them: :attr:`cablesort.perception.instance.Instance.embedding`)
+            lie this far apart or further do not merge along a chain (the embedding's push
+            margin δd; chosen on the grey training hold-outs, where colour cannot refuse;
+            :func:`cablesort.perception.segmenter.merge_fragments` applies it to grey images
+            only). 0: no veto.
         embed_split: For a segmenter with an instance embedding (fastseg), ``+geo`` first cuts
             an instance whose embeddings form two cable-like groups at least this far apart
             (:func:`cablesort.perception.fastseg.split_by_embedding`; embedding units, chosen
@@ -93,6 +99,7 @@ class ContinuationCfg:
     ring_tail_widths: float = 2.0
     ring_join: bool = True
     chain_split: bool = False
+    embed_veto: float = 2.0
     embed_split: float = 1.3
 
 
@@ -218,15 +225,18 @@ def merge_along_chains(
     masks: list[np.ndarray],
     cfg: ContinuationCfg | None = None,
     lab: np.ndarray | None = None,
+    embeddings: list[np.ndarray] | None = None,
 ) -> list[list[int]]:
     """Groups of instance indices to merge: instances that mostly lie on the same geometric
-    chain and whose mean colours agree (every index appears in exactly one group).
+    chain and whose mean colours agree (every index appears in exactly one group), and, with
+    ``embeddings``, whose mean embeddings lie closer than ``cfg.embed_veto``.
 
     Args:
         rgb: (H, W, 3) uint8 image.
         masks: (H, W) bool instance masks.
         cfg: Settings.
         lab: ``rgb`` as :func:`image_lab` gives it, if already converted.
+        embeddings: One (D,) mean embedding per mask (fastseg's), or None.
     """
     cfg = cfg or ContinuationCfg()
     if len(masks) < 2:
@@ -255,6 +265,8 @@ def merge_along_chains(
         px = lab[r0:r1, c0:c1][mc]
         colour.append(px.sum(axis=0, dtype=np.int64) / len(px) / weight)
 
+    veto = embeddings is not None and cfg.embed_veto > 0
+
     def root(i: int) -> int:
         while parent[i] != i:
             i = parent[i]
@@ -264,8 +276,11 @@ def merge_along_chains(
         for j in range(i + 1, len(masks)):
             if host[i] != i or host[j] != j:
                 continue  # slivers go with their host
-            if chain[i] == chain[j] and np.linalg.norm(colour[i] - colour[j]) < cfg.max_colour_dist:
-                parent[root(j)] = root(i)
+            if chain[i] != chain[j] or np.linalg.norm(colour[i] - colour[j]) >= cfg.max_colour_dist:
+                continue
+            if veto and np.linalg.norm(embeddings[i] - embeddings[j]) >= cfg.embed_veto:
+                continue
+            parent[root(j)] = root(i)
     groups: dict[int, list[int]] = {}
     for i in range(len(masks)):
         groups.setdefault(root(i), []).append(i)
