@@ -419,6 +419,8 @@ class FastSeg:
             return self.mono_twin.predict(rgb)
         fg, emb = self.raw(rgb)
         inst = instances_from_outputs(fg, emb, self.cfg)
+        if is_mono(rgb):  # what +geo's chain merge reads on a grey image (merge_fragments)
+            inst = with_embeddings(inst, emb)
         if self.cfg.geo_merge:
             from cablesort.perception.segmenter import merge_fragments
 
@@ -504,7 +506,7 @@ def instances_from_outputs(fg: np.ndarray, emb: np.ndarray, cfg: FastSegCfg) -> 
     insts = postfilter(insts, post)
     if cfg.embed_split > 0:
         insts = split_by_embedding(emb, insts, cfg.embed_split)
-    return with_embeddings(insts, emb)
+    return insts
 
 
 def with_embeddings(insts: list[Instance], emb: np.ndarray) -> list[Instance]:

@@ -20,8 +20,9 @@ class Instance:
         mask: (H, W) bool mask.
         score: Confidence in [0, 1] (1 for ground truth).
         label: Optional id carried along (e.g. the ground-truth cable index), -1 if unknown.
-        embedding: (D,) mean instance embedding, from a segmenter that has one (fastseg), for
-            the post-steps (``+geo``'s chain merge); None otherwise. Not part of equality.
+        embedding: (D,) mean instance embedding, from a segmenter that has one (fastseg sets
+            it on grey images), for the post-steps (``+geo``'s chain merge on a grey image);
+            None otherwise. Not part of equality.
     """
 
     mask: np.ndarray

@@ -177,6 +177,7 @@ def merge_fragments(
         inst: Instances.
         cfg: A :class:`cablesort.structure.continuation.ContinuationCfg` (default settings).
     """
+    from cablesort.perception.mono import is_mono
     from cablesort.structure.colour_split import split_by_colour
     from cablesort.structure.continuation import ContinuationCfg, image_lab, merge_along_chains
     from cablesort.structure.ring import closed_ring, ring_hosts
@@ -184,8 +185,6 @@ def merge_fragments(
 
     cfg = cfg or ContinuationCfg()
     lab = image_lab(rgb) if inst else None  # converted once for every step
-    from cablesort.perception.mono import is_mono
-
     embeddings = [i.embedding for i in inst]
     # the embedding veto on monochrome images only, where colour cannot refuse a merge
     have = bool(inst) and all(e is not None for e in embeddings) and is_mono(rgb)
