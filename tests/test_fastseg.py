@@ -865,3 +865,32 @@ def test_fastseg_instances_carry_their_mean_embedding():
     assert a.embedding.shape == (6,) and a.embedding[0] == 2.0 and (a.score, a.label) == (0.8, 3)
     assert b.embedding is not None and b.embedding[0] == 0.0
     assert Instance(right) == Instance(right, embedding=a.embedding)  # not part of equality
+
+
+def test_limit_blas_threads_switch():
+    """Building a segmenter sets every loaded BLAS to one thread, once per process;
+    CABLESORT_BLAS_THREADS=0 leaves them as they are and a bad value is a one-line error."""
+    import subprocess
+    import sys
+
+    code = (
+        "from threadpoolctl import threadpool_info as t\n"
+        "from cablesort.perception.segmenter import get_segmenter\n"
+        "get_segmenter('fastseg+geo')\n"
+        "print(sorted({d['num_threads'] for d in t() if d['user_api'] == 'blas'}))\n"
+        "print(len([d for d in t() if d['user_api'] == 'blas']))"
+    )
+
+    def run(value: str | None) -> subprocess.CompletedProcess:
+        env = {k: v for k, v in os.environ.items() if k != "CABLESORT_BLAS_THREADS"}
+        if value is not None:
+            env["CABLESORT_BLAS_THREADS"] = value
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+
+    on, two, off, bad = run(None), run("2"), run("0"), run("one")
+    assert on.returncode == 0, on.stderr
+    assert on.stdout.split("\n")[0] == "[1]" and int(on.stdout.split("\n")[1]) >= 2  # numpy, scipy
+    assert two.stdout.split("\n")[0] == "[2]"
+    if os.cpu_count() and os.cpu_count() > 1 and "OPENBLAS_NUM_THREADS" not in os.environ:
+        assert off.stdout.split("\n")[0] != "[1]"  # untouched: one thread per core
+    assert bad.returncode != 0 and "CABLESORT_BLAS_THREADS: a whole number >= 0" in bad.stderr

@@ -356,9 +356,11 @@ class FastSeg:
         meta: dict[str, Any] | None = None,
         threads: int | None = None,
     ) -> None:
+        from cablesort.perception.blas import limit_blas_threads
         from cablesort.perception.heap import keep_freed_heap
 
         keep_freed_heap()  # no page faults for each image's feature maps (~30 % of a forward)
+        limit_blas_threads()  # +geo's SVDs leave no spinning BLAS workers beside the network
         self.net = net.eval()
         self.cfg = cfg
         self.meta = meta or {}

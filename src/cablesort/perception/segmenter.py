@@ -400,9 +400,11 @@ def get_segmenter(
         )
     if checkpoint is not None and not Path(checkpoint).is_file():
         raise SpecError("--checkpoint", f"no such file: {checkpoint}")
+    from cablesort.perception.blas import limit_blas_threads
     from cablesort.perception.heap import keep_freed_heap
 
     keep_freed_heap()  # CPU inference: no page faults for each image's feature maps
+    limit_blas_threads()  # no spinning BLAS workers beside the network's threads
     cont = None
     if pair_model is not None:
         from cablesort.structure.continuation import ContinuationCfg
