@@ -75,6 +75,9 @@ def test_seg_speed_splits_time_into_stages(tmp_path, monkeypatch):
     assert seg.inner.inner.calls == 1 + 2 * 3  # warm-up, then every image in both rounds
     assert "predict" not in vars(seg) and "raw" not in vars(seg.inner.inner)  # timers removed
     assert (tmp_path / "seg_speed.json").is_file() and "stub+geo+chains" in format_seg_speed(r)
+    # the BLAS thread counts in force are part of the record (numpy's BLAS at least is loaded)
+    assert r["blas_threads"] and all(n >= 1 for n in r["blas_threads"])
+    assert f"BLAS {'/'.join(map(str, r['blas_threads']))} thread" in format_seg_speed(r)
     # the file stores stages by key; the table lists them as the image passes them
     line = next(x for x in format_seg_speed(r).splitlines() if x.startswith("stub+geo+chains"))
     stages = line[len("stub+geo+chains") :]  # past the model name

@@ -89,7 +89,8 @@ def bench_seg_speed(
 
     Returns:
         ``{"models": {model: {"ms_per_image", "fps", "stages": {stage: ms per image},
-        "rounds_ms": [...]}}, "n_images", "threads", "hardware", "environment"}``; also written
+        "rounds_ms": [...]}}, "n_images", "threads", "blas_threads", "hardware",
+        "environment"}``; also written
         to ``out/seg_speed.json`` when ``out`` is given.
 
     Raises:
@@ -149,12 +150,20 @@ def bench_seg_speed(
         image_shape=list(images[0].shape[:2]),
         rounds=rounds,
         threads=torch_threads(),
+        blas_threads=blas_threads(),
         hardware=hardware(torch_threads()),
         environment=environment(),
     )
     if out is not None:
         atomic_write_json(ensure_writable_dir(out) / "seg_speed.json", result)
     return result
+
+
+def blas_threads() -> list[int]:
+    """The thread counts of the BLAS libraries loaded now (see :mod:`cablesort.perception.blas`)."""
+    from threadpoolctl import threadpool_info
+
+    return sorted({int(d["num_threads"]) for d in threadpool_info() if d["user_api"] == "blas"})
 
 
 def pipeline_order(model: str, stages: dict[str, float]) -> list[tuple[str, float]]:
@@ -172,7 +181,12 @@ def format_seg_speed(r: dict[str, Any]) -> str:
     h, w = r["image_shape"]
     lines = [
         f"seg-speed: {r['n_images']} images ({w}x{h}), median of {r['rounds']} rounds, "
-        f"{r['hardware']}",
+        f"{r['hardware']}"
+        + (
+            f", BLAS {'/'.join(map(str, r['blas_threads']))} thread(s)"
+            if r.get("blas_threads")
+            else ""
+        ),
         f"{'model':<24} {'ms/img':>7} {'FPS':>6}  stages (ms/img)",
     ]
     for m, s in r["models"].items():
