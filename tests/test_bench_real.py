@@ -35,6 +35,7 @@ def test_bench_real_scores_like_table2_and_keeps_going_past_a_bad_photo(tmp_path
     truth = _photo_set(tmp_path / "S2")
     (tmp_path / "S2" / "images" / "img9.jpg").write_bytes(b"not a jpeg")
     (tmp_path / "S2" / "labels" / "img9.png").write_bytes(b"nor a png")
+    (tmp_path / "S2" / "images" / "img8.jpg").write_bytes(b"no label map")
     s = bench_real(
         [tmp_path / "S2" / "images"], [tmp_path / "S2" / "labels"], tmp_path / "out", "classical"
     )
@@ -60,7 +61,11 @@ def test_bench_real_scores_like_table2_and_keeps_going_past_a_bad_photo(tmp_path
     assert len(list((tmp_path / "out" / "real_overlays").glob("*.jpg"))) == 2
     from cablesort.bench.real import format_real
 
-    assert format_real(s).count("\n") == 2  # header, the folder, the pooled row
+    # header, the folder, the pooled row, then what was not scored and why
+    assert s["not_scored"] == {"S2": {"failed": 1, "unlabelled": 1}}
+    assert format_real(s).splitlines()[3] == (
+        "  not scored in S2: 1 failed (their errors are in the .jsonl rows), 1 without a label map"
+    )
     # the summary records what it ran on
     from importlib.metadata import version
 

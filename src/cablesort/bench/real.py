@@ -25,7 +25,7 @@ from cablesort.bench.environment import environment, hardware, torch_threads
 from cablesort.errors import CableSortError, SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb
 
-__all__ = ["pair_photos", "read_labels", "bench_real", "format_real"]
+__all__ = ["pair_photos", "unlabelled_photos", "read_labels", "bench_real", "format_real"]
 
 PHOTO_EXTS = (".jpg", ".jpeg", ".png")
 
@@ -48,6 +48,14 @@ def pair_photos(images: Path, labels: Path) -> list[tuple[Path, Path]]:
     if not pairs:
         raise SpecError("--labels", f"no photo in {images} has a label map in {labels}")
     return pairs
+
+
+def unlabelled_photos(images: Path, labels: Path) -> list[Path]:
+    """The photos of ``images`` that have no label map in ``labels`` (not scored), by name."""
+    lab = {p.stem for p in Path(labels).glob("*.png")}
+    return sorted(
+        p for p in Path(images).iterdir() if p.suffix.lower() in PHOTO_EXTS and p.stem not in lab
+    )
 
 
 def read_labels(path: Path, shape: tuple[int, int]) -> list[np.ndarray]:
@@ -101,7 +109,9 @@ def bench_real(
     Returns:
         The summary: per folder and ``all``: sem_iou, inst_miou, grouping_miou (InstmIoU of the
         predicted masks cut to the true foreground: how well the cables are told apart,
-        whatever the boundary), f1, fps, n_images.
+        whatever the boundary), f1, fps, n_images; ``not_scored``, where a folder had any:
+        ``{folder: {"failed": photos that could not be read or scored (their rows hold the
+        error), "unlabelled": photos without a label map}}``.
     """
     from cablesort.io import write_jpg
     from cablesort.perception.metrics import aggregate, score_image
@@ -111,7 +121,7 @@ def bench_real(
     if len(images) != len(labels):
         raise SpecError("--labels", f"{len(labels)} folders for {len(images)} --images folders")
     sets = [
-        (Path(i), pair_photos(Path(i), Path(lb))[:limit])
+        (Path(i), Path(lb), pair_photos(Path(i), Path(lb))[:limit])
         for i, lb in zip(images, labels, strict=True)
     ]
     seg = get_segmenter(model, checkpoint)  # refuses a missing checkpoint before any work
@@ -121,9 +131,9 @@ def bench_real(
     rows, summary = [], {}
     pooled_scores, pooled_secs, pooled_group = [], [], []
     with open(root / f"real.{tag}.jsonl", "w") as f:
-        for folder, pairs in sets:
+        for folder, label_dir, pairs in sets:
             name = folder.parent.name if folder.name == "images" else folder.name
-            scores, secs, group_scores = [], [], []
+            scores, secs, group_scores, failed = [], [], [], 0
             for k, (photo, label) in enumerate(pairs):
                 row: dict[str, Any] = {"set": name, "image": photo.name}
                 try:
@@ -135,6 +145,7 @@ def bench_real(
                 except CableSortError as e:  # a bad photo is a row, not the end of the run
                     row["error"] = str(e)
                     f.write(json.dumps(row) + "\n")
+                    failed += 1
                     continue
                 s = score_image(pred, gt)
                 scores.append(s)
@@ -153,6 +164,12 @@ def bench_real(
                 if k < overlays:
                     tile = grid([_overlay(rgb, gt, "true"), _overlay(rgb, pred, model)], cols=2)
                     write_jpg(root / "real_overlays" / f"{name}_{photo.stem}.{tag}.jpg", tile)
+            unlabelled = len(unlabelled_photos(folder, label_dir))
+            if failed or unlabelled:
+                summary.setdefault("not_scored", {})[name] = {
+                    "failed": failed,
+                    "unlabelled": unlabelled,
+                }
             if scores:
                 summary[name] = _row(aggregate(scores), secs, aggregate(group_scores))
                 pooled_scores += scores
@@ -193,4 +210,9 @@ def format_real(summary: dict[str, Any]) -> str:
                 f"{s.get('grouping_miou', float('nan')):.3f}     {s['f1']:.3f}  "
                 f"{s['fps']:5.1f}  {s['n_images']}"
             )
+    for k, n in summary.get("not_scored", {}).items():
+        lines.append(
+            f"  not scored in {k}: {n['failed']} failed (their errors are in the .jsonl rows), "
+            f"{n['unlabelled']} without a label map"
+        )
     return "\n".join(lines)
