@@ -39,23 +39,28 @@ def pair_photos(images: Path, labels: Path) -> list[tuple[Path, Path]]:
     for flag, d in (("--images", images), ("--labels", labels)):
         if not Path(d).is_dir():
             raise SpecError(flag, f"no such folder: {d}")
-    lab = {p.stem: p for p in Path(labels).glob("*.png")}
-    pairs = [
-        (p, lab[p.stem])
-        for p in sorted(Path(images).iterdir(), key=lambda q: (len(q.stem), q.stem))
-        if p.suffix.lower() in PHOTO_EXTS and p.stem in lab
-    ]
+    lab = _label_maps(labels)
+    pairs = [(p, lab[p.stem]) for p in _photos(images) if p.stem in lab]
     if not pairs:
         raise SpecError("--labels", f"no photo in {images} has a label map in {labels}")
     return pairs
 
 
 def unlabelled_photos(images: Path, labels: Path) -> list[Path]:
-    """The photos of ``images`` that have no label map in ``labels`` (not scored), by name."""
-    lab = {p.stem for p in Path(labels).glob("*.png")}
-    return sorted(
-        p for p in Path(images).iterdir() if p.suffix.lower() in PHOTO_EXTS and p.stem not in lab
-    )
+    """The photos of ``images`` that have no label map in ``labels`` (not scored)."""
+    lab = _label_maps(labels)
+    return [p for p in _photos(images) if p.stem not in lab]
+
+
+def _photos(images: Path) -> list[Path]:
+    """The photos of a folder (:data:`PHOTO_EXTS`), by name (``img9`` before ``img10``)."""
+    found = (p for p in Path(images).iterdir() if p.suffix.lower() in PHOTO_EXTS)
+    return sorted(found, key=lambda q: (len(q.stem), q.stem))
+
+
+def _label_maps(labels: Path) -> dict[str, Path]:
+    """A folder's label maps by file stem."""
+    return {p.stem: p for p in Path(labels).glob("*.png")}
 
 
 def read_labels(path: Path, shape: tuple[int, int]) -> list[np.ndarray]:

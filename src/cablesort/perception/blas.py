@@ -10,7 +10,7 @@ pass then shares the two cores with spinning BLAS workers: on the 2-core machine
 val images in one process, rounds alternating, ``fastseg+geo`` took 137 ms per image with the
 BLAS defaults and 92 ms with one BLAS thread (the network part 74 → 43 ms), plain ``fastseg``
 64 ms either way. The torch convolutions do not use these libraries (oneDNN, on torch's own
-OpenMP threads), so no computed value changes and nothing we run gets slower.
+OpenMP threads), so the network is untouched and no computed value changes.
 
 :func:`limit_blas_threads` sets every loaded BLAS library to one thread with ``threadpoolctl``,
 once per process, the first time a segmenter is built. It is process-wide, like

@@ -417,11 +417,12 @@ class FastSeg:
     def predict(self, rgb: np.ndarray) -> list[Instance]:
         """Instances of an (H, W, 3) uint8 RGB image of any size (a monochrome one by
         :attr:`mono_twin` when there is one)."""
-        if self.mono_twin is not None and rgb.ndim == 3 and rgb.shape[2] == 3 and is_mono(rgb):
+        mono = rgb.ndim == 3 and rgb.shape[2] == 3 and is_mono(rgb)  # read once per image
+        if self.mono_twin is not None and mono:
             return self.mono_twin.predict(rgb)
-        fg, emb = self.raw(rgb)
+        fg, emb = self.raw(rgb)  # refuses an image of the wrong shape or dtype
         inst = instances_from_outputs(fg, emb, self.cfg)
-        if is_mono(rgb):  # what +geo's chain merge reads on a grey image (merge_fragments)
+        if mono:  # what +geo's chain merge reads on a grey image (merge_fragments)
             inst = with_embeddings(inst, emb)
         if self.cfg.geo_merge:
             from cablesort.perception.segmenter import merge_fragments
