@@ -384,6 +384,56 @@ def test_lovasz_hinge_is_twice_the_iou_loss_at_unit_margin_predictions():
     assert (lg.grad[wrong] * (2 * gt[wrong] - 1) < 0).all()
 
 
+def test_contact_loss_acts_only_where_two_cables_touch():
+    """Two crossing stripes: embeddings that meet the margins cost nothing, one shared
+    embedding costs exactly the push hinge on every contact pixel, a far-away third cable adds
+    no contact pixels, and the gradient falls on the contact zone only."""
+    from cablesort.perception.fastseg_train import contact_loss
+
+    lab = torch.zeros(40, 40, dtype=torch.long)
+    lab[18:22, :] = 1  # horizontal cable
+    lab[:, 18:22] = 2  # vertical cable, over it
+    lab[:3, :3] = 0
+    dv, dd = 0.5, 2.0
+    emb = torch.zeros(2, 40, 40)
+    emb[0][lab == 2] = 2 * dd  # means 2 dd apart, every pixel on its mean
+    assert contact_loss(emb, lab, dv, dd).item() == 0.0
+    same = torch.zeros(2, 40, 40, requires_grad=True)
+    # every contact pixel lies on its own mean (pull 0) and on the other's (push (2dd-dv)^2)
+    assert contact_loss(same, lab, dv, dd).item() == pytest.approx((2 * dd - dv) ** 2)
+    lab3 = lab.clone()
+    lab3[0:2, 30:40] = 3  # a third cable far from both
+    emb3 = emb.clone()
+    emb3[1][lab3 == 3] = 2 * dd
+    assert contact_loss(emb3, lab3, dv, dd).item() == 0.0
+    g = 0.1 * torch.randn(2, 40, 40, generator=torch.Generator().manual_seed(0))
+    g.requires_grad_(True)
+    contact_loss(g, lab, dv, dd).backward()
+    far = torch.zeros(40, 40, dtype=torch.bool)
+    far[18:22, :8] = True  # the horizontal cable, more than 4 px from the vertical one
+    assert g.grad[:, far].abs().max().item() == 0.0
+    assert g.grad[:, 22:26, 18:22].abs().sum().item() > 0
+    one = torch.zeros(40, 40, dtype=torch.long)
+    one[18:22, :] = 1
+    assert contact_loss(same, one, dv, dd).item() == 0.0  # one cable: nothing to separate
+
+
+def test_contact_weight_is_a_fastseg_option_recorded_in_its_checkpoint(tiny_data, tmp_path, capsys):
+    from cablesort.cli import main
+
+    args = ["train", "--data", str(tiny_data / "ds"), "--steps", "1", "--batch", "1"]
+    assert main([*args, "--out", str(tmp_path / "a"), "--contact-weight", "1.5"]) == 0
+    assert FastSeg.from_checkpoint(tmp_path / "a" / "best.pt").meta["contact_weight"] == 1.5
+    capsys.readouterr()
+    assert main([*args, "--out", str(tmp_path / "b"), "--contact-weight", "-1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--contact-weight" in err and "\n" not in err
+    rc = main(
+        [*args, "--model", "mask2former", "--out", str(tmp_path / "c"), "--contact-weight", "1"]
+    )
+    assert rc == 2 and "--contact-weight: fastseg only" in capsys.readouterr().err
+
+
 def test_holdout_is_the_end_of_the_last_folder(tmp_path):
     from cablesort.dataset.reader import split_holdout
     from cablesort.errors import SpecError

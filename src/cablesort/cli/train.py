@@ -27,6 +27,7 @@ ONLY_FOR: dict[str, tuple[str, ...]] = {
     "refine": ("fastseg",),
     "mono": ("fastseg",),
     "fg_loss": ("fastseg",),
+    "contact_weight": ("fastseg",),
     "fg_head": ("fastseg",),
     "head_channels": ("fastseg",),
     "head_layers": ("fastseg",),
@@ -168,6 +169,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         choices=["dice", "lovasz"],
         help="fastseg: foreground loss beside cross-entropy (lovasz: IoU surrogate, fine-tuning)",
     )
+    p.add_argument(
+        "--contact-weight",
+        type=float,
+        default=0.0,
+        help="fastseg: weight of an embedding loss on the pixels where two cables touch or "
+        "cross (each pulled to its cable, pushed from the other; 0 = off)",
+    )
     p.set_defaults(func=run, only_for_defaults={d: p.get_default(d) for d in ONLY_FOR})
 
 
@@ -258,7 +266,7 @@ def run(a: argparse.Namespace) -> None:
         raise CableSortError(f"--val-every: at least 1, got {a.val_every}")
     if a.workers < 0:
         raise CableSortError(f"--workers: 0 or more, got {a.workers}")
-    adapter = make_adapter(a.model, model_cfg, fg_loss=a.fg_loss)
+    adapter = make_adapter(a.model, model_cfg, fg_loss=a.fg_loss, contact=a.contact_weight)
     cfg = TrainCfg(
         steps=a.steps,
         batch=a.batch,

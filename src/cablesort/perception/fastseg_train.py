@@ -10,6 +10,7 @@ from typing import Any
 import cv2
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from cablesort.dataset.reader import DataDirs, Item
 from cablesort.errors import SpecError
@@ -31,6 +32,7 @@ __all__ = [
     "fastseg_batch",
     "lovasz_hinge",
     "fastseg_loss",
+    "contact_loss",
     "FastSegAdapter",
     "train_fastseg",
 ]
@@ -106,6 +108,56 @@ def lovasz_hinge(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 
 FG_LOSSES = ("dice", "lovasz")
 
+CONTACT_PX = 4
+"""Contact zone of :func:`contact_loss`: pixels within this many half-resolution pixels (about
+8 image pixels, one or two cable widths) of another cable's pixels."""
+
+
+def contact_loss(
+    emb: torch.Tensor, labels: torch.Tensor, delta_v: float, delta_d: float, px: int = CONTACT_PX
+) -> torch.Tensor:
+    """Embedding loss of one image on the pixels where two cables touch or cross.
+
+    The discriminative loss averages over each cable's pixels, so the few pixels at a crossing,
+    where the greedy grouping cuts or joins cables, weigh little in it. Here every pixel of
+    cable j within ``px`` pixels of cable i counts once per such pair (i, j): it is pulled to
+    j's mean (the same hinge as the discriminative pull) and pushed from i's mean to
+    ``2 delta_d - delta_v``, the distance it has once the discriminative loss is met (means
+    ``2 delta_d`` apart, pixels within ``delta_v`` of their own), so the two terms agree.
+
+    Args:
+        emb: (D, H, W) embeddings.
+        labels: (H, W) int instance ids, 0 = background.
+        px: half-width of the contact zone, pixels of ``labels``.
+
+    Returns:
+        The mean over contact (pixel, other cable) pairs; 0 where no two cables touch.
+    """
+    ids = [int(i) for i in torch.unique(labels) if i > 0]
+    if len(ids) < 2:
+        return emb.sum() * 0.0
+    masks = torch.stack([labels == i for i in ids]).float()  # (K, H, W)
+    near = F.max_pool2d(masks[None], 2 * px + 1, stride=1, padding=px)[0] > 0
+    # the means are targets here (the discriminative loss moves them): the gradient falls on
+    # the contact pixels alone
+    means = torch.stack([emb[:, m > 0].mean(dim=1) for m in masks]).detach()  # (K, D)
+    pull, push, n = emb.new_zeros(()), emb.new_zeros(()), 0
+    for j in range(len(ids)):
+        for i in range(len(ids)):
+            if i == j:
+                continue
+            zone = (masks[j] > 0) & near[i]
+            if not zone.any():
+                continue
+            e = emb[:, zone]  # (D, n)
+            pull = pull + (F.relu((e - means[j][:, None]).norm(dim=0) - delta_v) ** 2).sum()
+            d_other = (e - means[i][:, None]).norm(dim=0)
+            push = push + (F.relu(2 * delta_d - delta_v - d_other) ** 2).sum()
+            n += e.shape[1]
+    if n == 0:
+        return emb.sum() * 0.0
+    return (pull + push) / n
+
 
 def fastseg_loss(
     fg_logit: torch.Tensor,
@@ -114,12 +166,14 @@ def fastseg_loss(
     y_half: torch.Tensor,
     cfg: FastSegCfg,
     fg_loss: str = "dice",
+    contact: float = 0.0,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(total, foreground, embedding) losses of a batch.
 
     Foreground: binary cross-entropy + soft Dice (``fg_loss="dice"``; Dice keeps thin cables
     from being traded for background) or + Lovász hinge (``"lovasz"``; for fine-tuning towards
-    IoU) at full resolution. Embedding: the discriminative loss at half resolution.
+    IoU) at full resolution. Embedding: the discriminative loss at half resolution, plus
+    ``contact`` times :func:`contact_loss` (0: off, the shipped models' training).
     """
     fg = (y > 0).float()
     bce = torch.nn.functional.binary_cross_entropy_with_logits(fg_logit, fg)
@@ -132,6 +186,10 @@ def fastseg_loss(
     disc = sum(
         discriminative_loss(emb[b], y_half[b], cfg.delta_v, cfg.delta_d) for b in range(len(y))
     ) / len(y)
+    if contact > 0:
+        disc = disc + contact * sum(
+            contact_loss(emb[b], y_half[b], cfg.delta_v, cfg.delta_d) for b in range(len(y))
+        ) / len(y)
     return fl + disc, fl, disc
 
 
@@ -140,12 +198,17 @@ class FastSegAdapter:
 
     default_lr = 2e-3
 
-    def __init__(self, mcfg: FastSegCfg | None = None, fg_loss: str = "dice") -> None:
+    def __init__(
+        self, mcfg: FastSegCfg | None = None, fg_loss: str = "dice", contact: float = 0.0
+    ) -> None:
         if fg_loss not in FG_LOSSES:
             raise SpecError("--fg-loss", f"one of {', '.join(FG_LOSSES)}, got {fg_loss!r}")
+        if not contact >= 0.0:
+            raise SpecError("--contact-weight", f"0 or more, got {contact}")
         self.cfg = mcfg or FastSegCfg()
         self.net = FastSegNet(self.cfg)
         self.fg_loss = fg_loss
+        self.contact = float(contact)
 
     def batch(self, items, rng, cfg):
         return fastseg_batch(
@@ -156,14 +219,17 @@ class FastSegAdapter:
         dev = next(self.net.parameters()).device
         x, y, y_half = (t.to(dev) for t in batch)
         fg_logit, emb = self.net(x)
-        loss, fl, disc = fastseg_loss(fg_logit, emb, y, y_half, self.cfg, self.fg_loss)
+        loss, fl, disc = fastseg_loss(
+            fg_logit, emb, y, y_half, self.cfg, self.fg_loss, self.contact
+        )
         return loss, {"fg": float(fl.item()), "disc": float(disc.item())}
 
     def segmenter(self):
         return FastSeg(self.net, self.cfg)
 
     def checkpoint(self, meta):
-        return FastSeg(self.net, self.cfg).state({**meta, "fg_loss": self.fg_loss})
+        extra = {"contact_weight": self.contact} if self.contact else {}
+        return FastSeg(self.net, self.cfg).state({**meta, "fg_loss": self.fg_loss, **extra})
 
 
 def train_fastseg(

@@ -18,8 +18,11 @@ from cablesort.perception.train import TrainAdapter
 __all__ = ["make_adapter", "init_arch"]
 
 
-def make_adapter(model: str, model_cfg: Any = None, fg_loss: str = "dice") -> TrainAdapter:
-    """The training adapter of a model name (``fg_loss``: fastseg's foreground loss).
+def make_adapter(
+    model: str, model_cfg: Any = None, fg_loss: str = "dice", contact: float = 0.0
+) -> TrainAdapter:
+    """The training adapter of a model name (``fg_loss``: fastseg's foreground loss;
+    ``contact``: the weight of its contact-zone embedding loss).
 
     Raises:
         SpecError: a model this loop cannot train.
@@ -27,7 +30,7 @@ def make_adapter(model: str, model_cfg: Any = None, fg_loss: str = "dice") -> Tr
     if model == "fastseg":
         from cablesort.perception.fastseg_train import FastSegAdapter
 
-        return FastSegAdapter(model_cfg, fg_loss)
+        return FastSegAdapter(model_cfg, fg_loss, contact)
     if model == "mask2former":
         from cablesort.perception.mask2former import Mask2FormerAdapter
 
