@@ -92,7 +92,7 @@ def test_tiny_training_lowers_the_loss_and_checkpoints_round_trip(tiny_data):
         scored(FastSeg.from_checkpoint(run / "tuned_all.pt"), items).inst_miou, abs=1e-4
     )
     # Table II on the same tiny set: every metric present and in range
-    from cablesort.bench.table2 import bench_table2
+    from cablesort.bench.table2 import bench_table2, format_table2
 
     summ = bench_table2(tiny_data / "ds", tiny_data / "t2", [("fastseg", str(run / "best.pt"))])
     s = summ["fastseg"]
@@ -101,6 +101,13 @@ def test_tiny_training_lowers_the_loss_and_checkpoints_round_trip(tiny_data):
     for k in ("sem_iou", "inst_miou", "f1"):
         assert s[k] == pytest.approx(getattr(direct, k), abs=1e-4), k
     assert s["inst_miou_ideal_grouping"] >= s["inst_miou"] - 0.05
+    by_gap = s["inst_miou_by_luma_gap"]  # every true cable in one bin, the same pooled mean
+    assert sum(b["n"] for b in by_gap.values()) == sum(len(a) for _, a, _ in items)
+    pooled = sum(b["n"] * b["inst_miou"] for b in by_gap.values()) / sum(
+        b["n"] for b in by_gap.values()
+    )
+    assert pooled == pytest.approx(s["inst_miou"], abs=1e-3)
+    assert "InstmIoU by luma gap" in format_table2(summ)
     # a model that cannot load (here: a missing checkpoint) keeps the row measured before
     again = bench_table2(tiny_data / "ds", tiny_data / "t2", [("fastseg", "/nonexistent.pt")])
     assert again["fastseg"] == s

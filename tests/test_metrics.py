@@ -130,3 +130,26 @@ def test_postfilter_min_area_scales_with_the_image_width():
 def test_unknown_model_lists_valid_ones():
     with pytest.raises(SpecError, match="^--model: unknown model 'nope'; registered:"):
         get_segmenter("nope")
+
+
+def test_luma_gaps_and_their_bins():
+    """Two crossing cables 8 grey levels apart, a third far from both: gaps 8, 8, inf; the bins
+    pool IoUs and share the lost IoU between them."""
+    from cablesort.perception.metrics import by_luma_gap, luma_gaps
+
+    rgb = np.zeros((60, 60, 3), np.uint8)
+    h, v, far = np.zeros((60, 60), bool), np.zeros((60, 60), bool), np.zeros((60, 60), bool)
+    h[20:24, :40] = True
+    v[:40, 10:14] = True
+    h &= ~v  # v lies over h at the crossing
+    far[50:54, 45:58] = True
+    rgb[h], rgb[v], rgb[far] = (100, 100, 100), (108, 108, 108), (30, 200, 30)
+    gaps = luma_gaps(rgb, [h, v, far])
+    assert gaps[:2] == [8.0, 8.0] and gaps[2] == float("inf")
+    b = by_luma_gap([0.5, 0.7, 1.0], gaps)
+    assert b["0-10"] == {"n": 2, "inst_miou": 0.6, "lost_share": 1.0}
+    assert b["alone"] == {"n": 1, "inst_miou": 1.0, "lost_share": 0.0}
+    assert "10-25" not in b  # empty bins are left out
+    rgb[v] = (160, 160, 160)  # now 60 levels apart
+    assert by_luma_gap([0.5, 0.7, 1.0], luma_gaps(rgb, [h, v, far]))[">=50"]["n"] == 2
+    assert luma_gaps(rgb, []) == []

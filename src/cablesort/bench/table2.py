@@ -25,7 +25,13 @@ from cablesort.dataset.layout import DatasetDir
 from cablesort.errors import CableSortError, SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb
 from cablesort.perception.instance import instances_from_coco
-from cablesort.perception.metrics import aggregate, ideal_grouping, score_image
+from cablesort.perception.metrics import (
+    aggregate,
+    by_luma_gap,
+    ideal_grouping,
+    luma_gaps,
+    score_image,
+)
 
 __all__ = ["PAPER_TABLE2", "bench_table2", "format_table2"]
 
@@ -111,6 +117,7 @@ def bench_table2(
             summary[name] = {"error": str(e)}
             continue
         scores, ideal, dets, secs, errors = [], [], [], [], []
+        gaps: list[float] = []
         for path, anns, img_id in items:
             rgb = read_rgb(path)
             t0 = time.perf_counter()
@@ -125,6 +132,7 @@ def bench_table2(
             masks, gt = [p.mask for p in pred], [g.mask for g in instances_from_coco(anns)]
             scores.append(score_image(masks, gt))
             ideal.append(score_image(ideal_grouping(masks, gt), gt))
+            gaps += luma_gaps(rgb, gt)
             for p in pred:
                 dets.append(
                     {
@@ -141,6 +149,8 @@ def bench_table2(
             "f1": round(s.f1, 4),
             # diagnostic: InstmIoU of this foreground under ideal grouping (metrics.ideal_grouping)
             "inst_miou_ideal_grouping": round(aggregate(ideal).inst_miou, 4),
+            # diagnostic: per true cable, IoU by the luma gap to the cables it touches
+            "inst_miou_by_luma_gap": by_luma_gap([v for s in scores for v in s.matched_ious], gaps),
             "ap": round(_coco_ap(data, dets, [i for *_, i in items]), 4),
             "fps": round(1.0 / float(np.mean(secs[1:] or secs)), 2),
             "n_images": len(items),
@@ -194,5 +204,13 @@ def format_table2(summary: dict[str, Any]) -> str:
                 lines.append(
                     f"  {'':<12} InstmIoU if its foreground were grouped ideally: "
                     f"{s['inst_miou_ideal_grouping']:.2f}"
+                )
+            if s.get("inst_miou_by_luma_gap"):
+                parts = [
+                    f"{k} {v['inst_miou']:.2f} (n={v['n']})"
+                    for k, v in s["inst_miou_by_luma_gap"].items()
+                ]
+                lines.append(
+                    f"  {'':<12} InstmIoU by luma gap to a touching cable: " + ", ".join(parts)
                 )
     return "\n".join(lines)

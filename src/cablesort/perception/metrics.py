@@ -10,9 +10,11 @@
   maximises total IoU can pair every prediction with a mask it overlaps below 0.5 while another
   pairing has a match above it.
 
-Diagnostic (not in the paper): :func:`ideal_grouping` splits a model's errors into foreground
+Diagnostics (not in the paper): :func:`ideal_grouping` splits a model's errors into foreground
 errors and grouping errors: the InstmIoU its predicted foreground would reach with a perfect
-split into instances.
+split into instances. :func:`luma_gaps` and :func:`by_luma_gap` say which cables are lost: the
+matched IoU of each true cable against how far its brightness lies from that of the closest in
+brightness of the cables it touches (what a monochrome image leaves to tell them apart).
 """
 
 from __future__ import annotations
@@ -30,6 +32,9 @@ __all__ = [
     "SegScores",
     "aggregate",
     "ideal_grouping",
+    "luma_gaps",
+    "LUMA_BINS",
+    "by_luma_gap",
 ]
 
 
@@ -154,3 +159,61 @@ def ideal_grouping(pred: list[np.ndarray], gt: list[np.ndarray]) -> list[np.ndar
     _, (ri, ci) = ndimage.distance_transform_edt(lab == 0, return_indices=True)
     near = lab[ri, ci]
     return [fg & (near == k) for k in range(1, len(gt) + 1)]
+
+
+LUMA_BINS = (0.0, 10.0, 25.0, 50.0)
+"""Lower edges of the luma-gap bins of :func:`by_luma_gap` (8-bit grey levels); a last bin
+holds the cables that touch no other."""
+
+
+def luma_gaps(rgb: np.ndarray, gt: list[np.ndarray], touch_px: int = 4) -> list[float]:
+    """Per true cable, the smallest difference of median luma (BT.601, 8-bit grey levels) to a
+    cable it touches (one whose pixels lie within ``touch_px`` pixels of its own, at a crossing
+    or side by side); ``inf`` for a cable that touches none.
+
+    Args:
+        rgb: (H, W, 3) uint8 image.
+        gt: (H, W) bool true instance masks.
+    """
+    import cv2
+
+    if not gt:
+        return []
+    grey = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+    luma = [float(np.median(grey[g])) if g.any() else np.nan for g in gt]
+    k = np.ones((2 * touch_px + 1, 2 * touch_px + 1), np.uint8)
+    near = [cv2.dilate(g.astype(np.uint8), k) > 0 for g in gt]
+    out = []
+    for i in range(len(gt)):
+        gaps = [
+            abs(luma[i] - luma[j]) for j in range(len(gt)) if j != i and (near[i] & gt[j]).any()
+        ]
+        out.append(min(gaps) if gaps else float("inf"))
+    return out
+
+
+def by_luma_gap(ious: list[float], gaps: list[float]) -> dict[str, dict[str, float]]:
+    """Matched IoUs (one per true cable, :attr:`ImageScore.matched_ious`) pooled by the luma gap
+    of :func:`luma_gaps`: per bin of :data:`LUMA_BINS` (``"0-10"``, ..., ``">=50"``, and
+    ``"alone"`` for cables touching none) the number of cables, their mean IoU and their share of
+    the whole set's lost IoU (sum of 1 - IoU)."""
+    iou, gap = np.asarray(ious, float), np.asarray(gaps, float)
+    lost = float((1 - iou).sum())
+    edges = [*LUMA_BINS, np.inf]
+    bins = [
+        (f"{edges[i]:g}-{edges[i + 1]:g}", (gap >= edges[i]) & (gap < edges[i + 1]))
+        for i in range(len(LUMA_BINS) - 1)
+    ]
+    bins += [
+        (f">={LUMA_BINS[-1]:g}", (gap >= LUMA_BINS[-1]) & np.isfinite(gap)),
+        ("alone", ~np.isfinite(gap)),
+    ]
+    return {
+        name: {
+            "n": int(sel.sum()),
+            "inst_miou": round(float(iou[sel].mean()), 4),
+            "lost_share": round(float((1 - iou[sel]).sum()) / lost, 4) if lost else 0.0,
+        }
+        for name, sel in bins
+        if sel.any()
+    }
