@@ -491,6 +491,36 @@ def test_a_run_folder_of_another_network_is_a_one_line_error(tiny_data, tmp_path
         FastSeg.from_checkpoint(run / "last.pt")
 
 
+def test_a_run_resumes_only_with_the_settings_it_was_trained_with(tiny_data, tmp_path):
+    """Another loss, contact weight, input or data stream on resume is a one-line error naming
+    what differs; more steps with the same settings continue the run."""
+    from cablesort.errors import SpecError
+    from cablesort.perception.fastseg_train import FastSegAdapter
+    from cablesort.perception.train import train_model
+
+    run = tmp_path / "run"
+    arch = FastSegCfg(width=128, channels=(8, 16))
+    cfg = TrainCfg(steps=2, batch=1, val_frac=0.34, val_every=100, ckpt_every=1)
+    train_model(FastSegAdapter(arch, "dice", 0.0), tiny_data / "ds", run, cfg, False)
+    more = replace(cfg, steps=3)
+    for adapter, cf, what in (
+        (FastSegAdapter(arch, "dice", 0.5), more, "contact_weight 0.0 \\(now 0.5\\)"),
+        (FastSegAdapter(arch, "lovasz", 0.0), more, "fg_loss 'dice' \\(now 'lovasz'\\)"),
+        (FastSegAdapter(replace(arch, mono=True)), more, "mono False \\(now True\\)"),
+        (
+            FastSegAdapter(arch),
+            replace(more, seed=1, crop=64),
+            "crop 320 \\(now 64\\), seed 0 \\(now 1\\)",
+        ),
+    ):
+        with pytest.raises(SpecError, match=f"^--out: cannot resume .*last.pt: .*{what}"):
+            train_model(adapter, tiny_data / "ds", run, cf, False)
+    assert torch.load(run / "last.pt", weights_only=False)["step"] == 2  # left as it was
+    train_model(FastSegAdapter(arch), tiny_data / "ds", run, replace(more, lr=1e-3), False)
+    steps = [json.loads(x)["step"] for x in (run / "log.jsonl").read_text().splitlines()]
+    assert steps == [1, 2, 3]
+
+
 def test_own_photos_with_polygon_labels_train(tmp_path):
     """A folder as a user labels it: JPEGs of another size, COCO polygons and uncompressed RLE;
     it loads, trains, and a listed image that is missing or unreadable is a one-line error."""
@@ -587,6 +617,7 @@ def test_split_crossings_unless_the_embeddings_say_one_cable():
 
 def test_robustness_changes_keep_image_and_masks_aligned():
     from cablesort.bench.robustness import PERTURBATIONS
+    from cablesort.perception.mono import to_mono
 
     rgb = np.zeros((480, 640, 3), np.uint8)
     m = np.zeros((480, 640), bool)
@@ -605,6 +636,11 @@ def test_robustness_changes_keep_image_and_masks_aligned():
     assert not np.array_equal(PERTURBATIONS["jpeg20"](rgb, [m])[0], rgb)
     grey = PERTURBATIONS["grey"](rgb, [m])[0]
     assert np.array_equal(grey[..., 0], grey[..., 2])
+    # the bench's grey image is the one a grey copy of the data set holds (to_mono of the uint8
+    # image, the luma rounded, not floored)
+    odd = np.random.default_rng(5).integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    assert np.array_equal(PERTURBATIONS["grey"](odd, [])[0], to_mono(odd))
+    assert grey[220, 300, 0] == 104
 
 
 def test_bench_robustness_scores_like_table2_and_keeps_rows(tiny_data):

@@ -25,7 +25,7 @@ from cablesort.bench.environment import environment, hardware, torch_threads
 from cablesort.errors import CableSortError, SpecError
 from cablesort.io import atomic_write_json, ensure_writable_dir, read_rgb
 
-__all__ = ["pair_photos", "unlabelled_photos", "read_labels", "bench_real", "format_real"]
+__all__ = ["pair_photos", "photo_listing", "read_labels", "bench_real", "format_real"]
 
 PHOTO_EXTS = (".jpg", ".jpeg", ".png")
 
@@ -36,20 +36,25 @@ def pair_photos(images: Path, labels: Path) -> list[tuple[Path, Path]]:
     Raises:
         SpecError: a folder is missing, or no photo has a label map.
     """
+    return photo_listing(images, labels)[0]
+
+
+def photo_listing(images: Path, labels: Path) -> tuple[list[tuple[Path, Path]], list[Path]]:
+    """The (photo, label map) pairs of two folders, by stem and sorted by name, and the photos
+    that have no label map (not scored), from one listing of each folder.
+
+    Raises:
+        SpecError: a folder is missing, or no photo has a label map.
+    """
     for flag, d in (("--images", images), ("--labels", labels)):
         if not Path(d).is_dir():
             raise SpecError(flag, f"no such folder: {d}")
     lab = _label_maps(labels)
-    pairs = [(p, lab[p.stem]) for p in _photos(images) if p.stem in lab]
+    photos = _photos(images)
+    pairs = [(p, lab[p.stem]) for p in photos if p.stem in lab]
     if not pairs:
         raise SpecError("--labels", f"no photo in {images} has a label map in {labels}")
-    return pairs
-
-
-def unlabelled_photos(images: Path, labels: Path) -> list[Path]:
-    """The photos of ``images`` that have no label map in ``labels`` (not scored)."""
-    lab = _label_maps(labels)
-    return [p for p in _photos(images) if p.stem not in lab]
+    return pairs, [p for p in photos if p.stem not in lab]
 
 
 def _photos(images: Path) -> list[Path]:
@@ -125,10 +130,10 @@ def bench_real(
 
     if len(images) != len(labels):
         raise SpecError("--labels", f"{len(labels)} folders for {len(images)} --images folders")
-    sets = [
-        (Path(i), Path(lb), pair_photos(Path(i), Path(lb))[:limit])
-        for i, lb in zip(images, labels, strict=True)
-    ]
+    sets = []
+    for i, lb in zip(images, labels, strict=True):
+        pairs, unlabelled = photo_listing(Path(i), Path(lb))
+        sets.append((Path(i), pairs[:limit], len(unlabelled)))
     seg = get_segmenter(model, checkpoint)  # refuses a missing checkpoint before any work
     root = ensure_writable_dir(out)
     tag = model.replace("+", "_")
@@ -136,7 +141,7 @@ def bench_real(
     rows, summary = [], {}
     pooled_scores, pooled_secs, pooled_group = [], [], []
     with open(root / f"real.{tag}.jsonl", "w") as f:
-        for folder, label_dir, pairs in sets:
+        for folder, pairs, unlabelled in sets:
             name = folder.parent.name if folder.name == "images" else folder.name
             scores, secs, group_scores, failed = [], [], [], 0
             for k, (photo, label) in enumerate(pairs):
@@ -169,7 +174,6 @@ def bench_real(
                 if k < overlays:
                     tile = grid([_overlay(rgb, gt, "true"), _overlay(rgb, pred, model)], cols=2)
                     write_jpg(root / "real_overlays" / f"{name}_{photo.stem}.{tag}.jpg", tile)
-            unlabelled = len(unlabelled_photos(folder, label_dir))
             if failed or unlabelled:
                 summary.setdefault("not_scored", {})[name] = {
                     "failed": failed,

@@ -113,7 +113,9 @@ PERTURBATIONS: dict[str, Perturbation] = {
     "noise12": _photometric(_noise(12.0)),
     "dark": _photometric(lambda x: x * 0.45),
     "bright": _photometric(lambda x: x * 1.8),
-    "grey": _photometric(to_mono),
+    # on the uint8 image, as a monochrome camera or a grey PNG gives it (the luma rounded; through
+    # _photometric's float path it would be floored, a grey level darker at half the pixels)
+    "grey": lambda rgb, masks: (to_mono(rgb), masks),
     "photo2x": _upscale(2.0),
     "zoom1.5": _zoom(1.5),
 }

@@ -136,17 +136,17 @@ def contact_loss(
     ids = [int(i) for i in torch.unique(labels) if i > 0]
     if len(ids) < 2:
         return emb.sum() * 0.0
-    masks = torch.stack([labels == i for i in ids]).float()  # (K, H, W)
-    near = F.max_pool2d(masks[None], 2 * px + 1, stride=1, padding=px)[0] > 0
+    own = torch.stack([labels == i for i in ids])  # (K, H, W) bool
+    near = F.max_pool2d(own.float()[None], 2 * px + 1, stride=1, padding=px)[0] > 0
     # the means are targets here (the discriminative loss moves them): the gradient falls on
     # the contact pixels alone
-    means = torch.stack([emb[:, m > 0].mean(dim=1) for m in masks]).detach()  # (K, D)
+    means = torch.stack([emb[:, m].mean(dim=1) for m in own]).detach()  # (K, D)
     pull, push, n = emb.new_zeros(()), emb.new_zeros(()), 0
     for j in range(len(ids)):
         for i in range(len(ids)):
             if i == j:
                 continue
-            zone = (masks[j] > 0) & near[i]
+            zone = own[j] & near[i]
             if not zone.any():
                 continue
             e = emb[:, zone]  # (D, n)
@@ -226,6 +226,10 @@ class FastSegAdapter:
 
     def segmenter(self):
         return FastSeg(self.net, self.cfg)
+
+    def run_settings(self) -> dict[str, Any]:
+        """The loss and input settings a resumed run must keep (``train.check_resume``)."""
+        return {"fg_loss": self.fg_loss, "contact_weight": self.contact, "mono": self.cfg.mono}
 
     def checkpoint(self, meta):
         extra = {"contact_weight": self.contact} if self.contact else {}

@@ -177,9 +177,11 @@ def luma_gaps(rgb: np.ndarray, gt: list[np.ndarray], touch_px: int = 4) -> list[
     """
     import cv2
 
+    from cablesort.perception.mono import to_mono
+
     if not gt:
         return []
-    grey = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+    grey = to_mono(np.ascontiguousarray(rgb))[..., 0]  # the grey image the mono weights see
     luma = [float(np.median(grey[g])) if g.any() else np.nan for g in gt]
     k = np.ones((2 * touch_px + 1, 2 * touch_px + 1), np.uint8)
     near = [cv2.dilate(g.astype(np.uint8), k) > 0 for g in gt]

@@ -183,6 +183,58 @@ class TrainAdapter(Protocol):
         ...
 
 
+RESUME_KEYS = (
+    "batch", "crop", "seed", "val_frac", "data_weights", "photo_aug", "zoom", "grey", "defocus",
+    "train_only",
+)  # fmt: skip
+"""The :class:`TrainCfg` fields a resumed run must share with the run it continues: they choose
+its batches and what is trained (``steps``, ``lr`` and the machine's settings may change)."""
+
+
+def run_settings(adapter: Any, cfg: TrainCfg, meta: dict[str, Any]) -> dict[str, Any]:
+    """What a run's steps depend on, beyond its weights: the :data:`RESUME_KEYS` of ``cfg``,
+    the images (seed range and counts of ``meta``) and the adapter's own loss and input settings
+    (its ``run_settings()``, when it has one: fastseg's foreground loss, contact weight, mono
+    input), as written into ``RUN/last.pt``."""
+    out: dict[str, Any] = {k: getattr(cfg, k) for k in RESUME_KEYS}
+    out |= {k: meta[k] for k in ("seed_range", "n_train", "n_val")}
+    if hasattr(adapter, "run_settings"):
+        out |= adapter.run_settings()
+    return out
+
+
+def check_resume(last: Path, saved: dict[str, Any] | None, now: dict[str, Any]) -> None:
+    """Refuse to resume ``last`` with settings other than those it was trained with.
+
+    Args:
+        last: The run's ``last.pt`` (for the message).
+        saved: Its :func:`run_settings` (None for a run written before 0.23.1: not checked).
+        now: This run's.
+
+    Raises:
+        SpecError: one line naming every setting that differs.
+    """
+    if saved is None:
+        return
+
+    def same(a: Any, b: Any) -> bool:  # a tuple saved, a list given (or the reverse) agree
+        if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+            return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
+        return a == b
+
+    diff = [
+        f"{k} {saved[k]!r} (now {now[k]!r})"
+        for k in saved
+        if k in now and not same(saved[k], now[k])
+    ]
+    if diff:
+        raise SpecError(
+            "--out",
+            f"cannot resume {last}: it was trained with {', '.join(diff)}; give the same "
+            "settings to resume it, or a new --out",
+        )
+
+
 def _batch_fns(adapter: Any, cfg: TrainCfg) -> tuple[Any, Any]:
     """``(make batch, loss of a batch)`` of an adapter: its ``batch`` and ``loss_of``, or, for
     one with only ``loss(items, rng, cfg)``, the items and generator as the batch.
@@ -287,6 +339,7 @@ def train_model(
         meta["defocus"] = cfg.defocus
     if cfg.train_only:
         meta["train_only"] = list(cfg.train_only)
+    settings = run_settings(adapter, cfg, meta)
     last = run / "last.pt"
     if init is not None and not last.is_file():
         fresh = init_weights(net, init)
@@ -295,13 +348,17 @@ def train_model(
             "fresh": sorted({k.rsplit(".", 1)[0] for k in fresh}),
         }
     if last.is_file():
+        resume_settings = None
 
         def resume(ck: dict[str, Any]) -> tuple[int, float]:
+            nonlocal resume_settings
+            resume_settings = ck.get("settings")
             net.load_state_dict(ck["model"])
             opt.load_state_dict(ck["opt"])
             return ck["step"], ck.get("best", -1.0)
 
         step, best = read_checkpoint(last, "--out", "cannot resume from", resume)
+        check_resume(last, resume_settings, settings)
     make, loss_of = _batch_fns(adapter, cfg)
     batches = step_batches(
         make, train_items, probs, cfg.batch, cfg.seed, step, cfg.steps, cfg.workers
@@ -348,6 +405,7 @@ def train_model(
                     "cfg": {**cfg.__dict__},
                     "model_cfg": asdict(adapter.cfg),
                     "meta": meta,
+                    "settings": settings,
                 },
             )
         with open(run / "log.jsonl", "a") as f:
