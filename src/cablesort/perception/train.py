@@ -11,7 +11,7 @@ held-out set), so adding folders in front keeps the hold-out. Augmentation: colo
 blur, noise, flips (:mod:`cablesort.perception.augment`). Every ``ckpt_every`` steps,
 ``RUN/last.pt`` (weights, optimiser, step, config, dataset seed range) is written atomically;
 ``RUN/best.pt`` keeps the best validation InstmIoU. A rerun with the same RUN resumes from
-``last.pt``.
+``last.pt``, only with the settings it was trained with (:func:`check_resume`).
 """
 
 from __future__ import annotations
