@@ -208,7 +208,7 @@ def check_resume(last: Path, saved: dict[str, Any] | None, now: dict[str, Any]) 
 
     Args:
         last: The run's ``last.pt`` (for the message).
-        saved: Its :func:`run_settings` (None for a run written before 0.23.1: not checked).
+        saved: Its :func:`run_settings` (None for a run written before 0.24.0: not checked).
         now: This run's.
 
     Raises:
