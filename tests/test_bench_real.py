@@ -76,6 +76,16 @@ def test_bench_real_scores_like_table2_and_keeps_going_past_a_bad_photo(tmp_path
     assert written["environment"]["cpu"] and written["hardware"].startswith(
         written["environment"]["cpu"]
     )
+    # and which shipped weights were there: a file's digest, so a summary that says "the
+    # shipped checkpoint" names the file it was (they change between versions)
+    import hashlib
+
+    from cablesort.models import shipped_checkpoint
+
+    mono = shipped_checkpoint("fastseg-mono")
+    digest = hashlib.sha256(mono.read_bytes()).hexdigest()[:12]
+    assert written["environment"]["weights"]["fastseg-mono.pt"] == digest
+    assert {"fastseg.pt", "pairing.json"} <= set(written["environment"]["weights"])
 
 
 def test_bench_real_refuses_missing_folders_and_unpaired_photos(tmp_path):

@@ -53,3 +53,21 @@ def test_a_folder_without_results_is_a_clear_error(tmp_path):
         build_report(tmp_path)
     with pytest.raises(SpecError, match="no such folder"):
         build_report(tmp_path / "missing")
+
+
+def test_the_report_names_the_shipped_weights_a_summary_was_made_with(tmp_path):
+    """Since 0.24.0 every summary's environment holds the shipped files' digests; the report's
+    environment table shows those of the two fastseg checkpoints."""
+    from cablesort.bench.environment import shipped_weights
+
+    (tmp_path / "real").mkdir()
+    (tmp_path / "table2.summary.json").write_text((RESULTS / "table2.summary.json").read_text())
+    real = json.loads((RESULTS / "real" / "real.fastseg_geo.json").read_text())
+    weights = shipped_weights()
+    real["environment"]["weights"] = weights
+    (tmp_path / "real" / "real.fastseg_geo.json").write_text(json.dumps(real))
+    text = build_report(tmp_path, tmp_path / "r.md", n_traces=0)[0].read_text()
+    shown = f"{weights['fastseg.pt'][:7]} / {weights['fastseg-mono.pt'][:7]}"
+    row = next(line for line in text.splitlines() if line.startswith("| `real/real.fastseg_geo"))
+    assert row.endswith(f"| {shown} |")
+    assert "fastseg.pt / fastseg-mono.pt" in text

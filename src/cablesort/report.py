@@ -593,6 +593,11 @@ def _compare(rep: Report, root: Path) -> None:
         rep.table(["model", *METRICS], rows)
 
 
+SHOWN_WEIGHTS = ("fastseg.pt", "fastseg-mono.pt")
+"""The shipped files whose hashes the report's environment table shows (every summary records
+all of them: ``bench.environment.shipped_weights``)."""
+
+
 def _environment(rep: Report, root: Path) -> None:
     import importlib.metadata as md
 
@@ -643,16 +648,22 @@ def _environment(rep: Report, root: Path) -> None:
         name = f"`{f.relative_to(root)}`"
         for key, _, env in envs or [("", "", None)]:
             pk = (env or {}).get("packages", {})
+            w = (env or {}).get("weights", {})
             rows.append(
                 [f"{name} {key}".strip(), str(env.get("cpu")) if env else "not recorded"]
                 + [str(pk.get(k, "")) for k in ("cablesort", "mujoco", "numpy", "torch")]
+                + [" / ".join(w.get(f, "–")[:7] for f in SHOWN_WEIGHTS) if w else ""]
             )
     if rows:
         rep.p(
             "Where each summary was measured (summaries written before 0.10.0 did not record "
-            "it; physics episodes can change with the MuJoCo and numpy builds and the CPU):"
+            "it; physics episodes can change with the MuJoCo and numpy builds and the CPU; "
+            "the shipped weights by the first digits of their SHA-256, recorded since 0.24.0):"
         )
-        rep.table(["summary", "CPU", "cablesort", "mujoco", "numpy", "torch"], rows)
+        rep.table(
+            ["summary", "CPU", "cablesort", "mujoco", "numpy", "torch", " / ".join(SHOWN_WEIGHTS)],
+            rows,
+        )
 
 
 def _environments(s: object) -> list[tuple[str, str, dict | None]]:

@@ -15,7 +15,15 @@ from functools import lru_cache
 from importlib import metadata
 from typing import Any
 
-__all__ = ["PACKAGES", "cpu_model", "cpu_simd", "environment", "hardware", "torch_threads"]
+__all__ = [
+    "PACKAGES",
+    "cpu_model",
+    "cpu_simd",
+    "environment",
+    "hardware",
+    "shipped_weights",
+    "torch_threads",
+]
 
 PACKAGES = (
     "cablesort",
@@ -84,13 +92,40 @@ def cpu_simd() -> list[str]:
     return [k for k in ("AVX2", "FMA3", "AVX512F", "AVX512_SKX") if found.get(k)]
 
 
+@lru_cache(maxsize=1)
+def _weights() -> tuple[tuple[str, str], ...]:
+    import hashlib
+
+    from cablesort.models import shipped_checkpoint
+
+    root = shipped_checkpoint("fastseg").parent
+    out = []
+    for p in sorted(root.iterdir()):
+        if p.suffix in (".pt", ".json") and p.is_file():
+            h = hashlib.sha256()
+            with open(p, "rb") as f:
+                for block in iter(lambda: f.read(1 << 20), b""):
+                    h.update(block)
+            out.append((p.name, h.hexdigest()[:12]))
+    return tuple(out)
+
+
+def shipped_weights() -> dict[str, str]:
+    """The files shipped in ``cablesort/models`` (checkpoints, the pairing model), each with the
+    first 12 hex digits of its SHA-256: which weights a result was made with, when a shipped
+    file changes between versions (``fastseg-mono.pt`` in 0.24.0) and a summary says only
+    "the shipped checkpoint". Read once per process (about 0.1 s for the 30 MB)."""
+    return dict(_weights())
+
+
 def environment() -> dict[str, Any]:
-    """JSON-ready description of this machine and its packages.
+    """JSON-ready description of this machine, its packages and the shipped weights.
 
     Returns:
         ``{"cpu": model name, "cores": logical CPUs, "simd": numpy's dispatch targets found
         (:func:`cpu_simd`), "machine": e.g. "x86_64", "os": e.g. "Linux-6.1-...", "python":
-        "3.11.2", "packages": {distribution: version}}``.
+        "3.11.2", "packages": {distribution: version}, "weights": {file: sha256 prefix}
+        (:func:`shipped_weights`)}``.
     """
     return {
         "cpu": cpu_model(),
@@ -100,4 +135,5 @@ def environment() -> dict[str, Any]:
         "os": platform.platform(terse=True),
         "python": platform.python_version(),
         "packages": dict(_versions()),
+        "weights": shipped_weights(),
     }
