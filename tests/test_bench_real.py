@@ -88,6 +88,32 @@ def test_bench_real_scores_like_table2_and_keeps_going_past_a_bad_photo(tmp_path
     assert {"fastseg.pt", "pairing.json"} <= set(written["environment"]["weights"])
 
 
+def test_bench_real_draws_the_worst_photos_too(tmp_path):
+    """``worst``: besides the first ``overlays`` photos, the lowest-InstmIoU others are drawn
+    and named in the summary, lowest first."""
+    from cablesort.bench.real import format_real
+
+    _photo_set(tmp_path / "S2", n=3)
+    out = tmp_path / "out"
+    s = bench_real(
+        [tmp_path / "S2" / "images"],
+        [tmp_path / "S2" / "labels"],
+        out,
+        "classical",
+        overlays=1,
+        worst=1,
+    )
+    rows = [json.loads(x) for x in (out / "real.classical.jsonl").open()]
+    lowest = min(rows[1:], key=lambda r: (r["inst_miou"], r["image"]))  # not the first photo
+    assert s["worst"] == {"S2": [[lowest["image"], lowest["inst_miou"]]]}
+    drawn = sorted(p.name for p in (out / "real_overlays").glob("*.jpg"))
+    stem = lowest["image"].rsplit(".", 1)[0]
+    assert drawn == sorted(["S2_img0.classical.jpg", f"S2_{stem}.classical.jpg"])
+    assert format_real(s).splitlines()[-1] == (
+        f"  worst in S2: {lowest['image']} {lowest['inst_miou']:.3f}"
+    )
+
+
 def test_bench_real_refuses_missing_folders_and_unpaired_photos(tmp_path):
     with pytest.raises(SpecError, match="^--images: no such folder"):
         pair_photos(tmp_path / "nope", tmp_path)

@@ -4,7 +4,8 @@ A label map is a PNG (uint8 or uint16) the size of its photo: 0 = background, k 
 layout of the mBEST data set). Photos and label maps pair by file stem (``img7.jpg`` with
 ``img7.png``). Scores as Table II (:mod:`cablesort.perception.metrics`: SemIoU, InstmIoU, F1
 matched per image), FPS of end-to-end ``predict`` at the photo's own size, per folder and
-pooled, and overlays (true | predicted) of the first ``overlays`` photos of each folder.
+pooled, and overlays (true | predicted) of the first ``overlays`` photos of each folder
+(and, asked for, of its ``worst`` ones).
 A fourth score, *grouping* InstmIoU, cuts the predicted masks to the true foreground first: it
 tells how well the cables are told apart from one another, apart from where a photo's label
 puts a cable's edge (a 1 px rim on a 14 px cable is 0.13 of its IoU).
@@ -103,6 +104,7 @@ def bench_real(
     checkpoint: str | None = None,
     limit: int | None = None,
     overlays: int = 3,
+    worst: int = 0,
 ) -> dict[str, Any]:
     """Score one segmenter on folders of labelled photos.
 
@@ -114,14 +116,18 @@ def bench_real(
         model: A registered segmenter (``NAME+split`` too).
         checkpoint: Its checkpoint (default: the shipped one).
         limit: At most this many photos per folder.
-        overlays: Overlays drawn per folder.
+        overlays: Overlays drawn per folder (its first photos).
+        worst: Also draw the photos of each folder with the lowest InstmIoU, this many (those
+            not drawn already; each is segmented once more, so it costs ``worst`` predictions
+            per folder). Their names and InstmIoU are in the summary's ``worst``.
 
     Returns:
         The summary: per folder and ``all``: sem_iou, inst_miou, grouping_miou (InstmIoU of the
         predicted masks cut to the true foreground: how well the cables are told apart,
         whatever the boundary), f1, fps, n_images; ``not_scored``, where a folder had any:
         ``{folder: {"failed": photos that could not be read or scored (their rows hold the
-        error), "unlabelled": photos without a label map}}``.
+        error), "unlabelled": photos without a label map}}``; ``worst``, with ``worst`` > 0:
+        ``{folder: [[photo name, InstmIoU], ...]}``, lowest first.
     """
     from cablesort.io import write_jpg
     from cablesort.perception.metrics import aggregate, score_image
@@ -144,6 +150,7 @@ def bench_real(
         for folder, pairs, unlabelled in sets:
             name = folder.parent.name if folder.name == "images" else folder.name
             scores, secs, group_scores, failed = [], [], [], 0
+            undrawn: list[tuple[float, Path, Path]] = []  # (InstmIoU, photo, label)
             for k, (photo, label) in enumerate(pairs):
                 row: dict[str, Any] = {"set": name, "image": photo.name}
                 try:
@@ -174,6 +181,17 @@ def bench_real(
                 if k < overlays:
                     tile = grid([_overlay(rgb, gt, "true"), _overlay(rgb, pred, model)], cols=2)
                     write_jpg(root / "real_overlays" / f"{name}_{photo.stem}.{tag}.jpg", tile)
+                else:
+                    undrawn.append((row["inst_miou"], photo, label))
+            if worst > 0 and undrawn:
+                picked = sorted(undrawn, key=lambda t: (t[0], t[1].name))[:worst]
+                for _, photo, label in picked:  # read and scored once already: no errors here
+                    rgb = read_rgb(photo)
+                    gt = read_labels(label, rgb.shape[:2])
+                    pred = [p.mask for p in seg.predict(rgb)]
+                    tile = grid([_overlay(rgb, gt, "true"), _overlay(rgb, pred, model)], cols=2)
+                    write_jpg(root / "real_overlays" / f"{name}_{photo.stem}.{tag}.jpg", tile)
+                summary.setdefault("worst", {})[name] = [[p.name, v] for v, p, _ in picked]
             if failed or unlabelled:
                 summary.setdefault("not_scored", {})[name] = {
                     "failed": failed,
@@ -224,4 +242,6 @@ def format_real(summary: dict[str, Any]) -> str:
             f"  not scored in {k}: {n['failed']} failed (their errors are in the .jsonl rows), "
             f"{n['unlabelled']} without a label map"
         )
+    for k, w in summary.get("worst", {}).items():
+        lines.append(f"  worst in {k}: " + ", ".join(f"{n} {v:.3f}" for n, v in w))
     return "\n".join(lines)

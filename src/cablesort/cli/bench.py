@@ -182,6 +182,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_model(rl, "fastseg")
     rl.add_argument("--limit", type=int, default=None, help="at most N photos per folder")
     rl.add_argument("--overlays", type=int, default=3, help="overlays per folder (default 3)")
+    rl.add_argument(
+        "--worst",
+        type=int,
+        default=0,
+        help="also draw the N photos per folder with the lowest InstmIoU (default 0)",
+    )
     add_out(rl, "out/bench")
     rl.set_defaults(func=_real)
 
@@ -333,7 +339,14 @@ def _real(a: argparse.Namespace) -> None:
     from cablesort.bench.real import bench_real, format_real
 
     s = bench_real(
-        a.images, a.labels, a.out, a.model, a.checkpoint, limit=a.limit, overlays=a.overlays
+        a.images,
+        a.labels,
+        a.out,
+        a.model,
+        a.checkpoint,
+        limit=a.limit,
+        overlays=a.overlays,
+        worst=a.worst,
     )
     tag = a.model.replace("+", "_")
     print(format_real(s))
