@@ -379,13 +379,16 @@ class FastSeg:
             SpecError: missing or unreadable checkpoint.
         """
         from cablesort.perception.checkpoint import load_checkpoint
+        from cablesort.perception.groupnorm import stabilise_group_norms
 
         def build(d: dict[str, Any]) -> tuple[FastSegCfg, FastSegNet]:
             cfg = cfg_from_dict(d)
             return cfg, FastSegNet(cfg)
 
         cfg, net, meta = load_checkpoint(path, build)
-        # channels-last runs the convolutions ~30 % faster on the CPU (104 -> 75 ms at 640x480)
+        # channels-last runs the convolutions ~30 % faster on the CPU (104 -> 75 ms at 640x480);
+        # its GroupNorm kernel is inexact on the full-resolution maps (perception.groupnorm)
+        net = stabilise_group_norms(net)
         return cls(net.to(memory_format=torch.channels_last), cfg, meta)
 
     def state(self, meta: dict[str, Any]) -> dict[str, Any]:
