@@ -61,3 +61,35 @@ def test_two_crossing_cables_give_two_chains_and_a_bad_image_is_listed(tmp_path)
     assert "false joins 0" in format_grouping(s) and "geometry alone" in format_grouping(s)
     s = bench_grouping(tmp_path, tmp_path / "out", pair_model="rule")
     assert s["n_chains"] == 2 and "hand rule with colour" in format_grouping(s)
+
+
+def test_shallow_crossing_needs_the_fork_pair_join(tmp_path):
+    import cv2
+    import pytest
+
+    from cablesort.errors import SpecError
+
+    shape = (240, 320)
+    a, b = np.zeros(shape, np.uint8), np.zeros(shape, np.uint8)
+    cv2.line(a, (20, 120), (300, 120), 1, 9)
+    d = 150 * np.array([np.cos(np.deg2rad(20)), np.sin(np.deg2rad(20))])
+    p0, p1 = np.rint((160, 120) - d).astype(int), np.rint((160, 120) + d).astype(int)
+    cv2.line(b, tuple(int(v) for v in p0), tuple(int(v) for v in p1), 1, 9)
+    over, under = a > 0, (b > 0) & (a == 0)  # cables at 20 deg: their overlap has two forks
+    (tmp_path / "images").mkdir()
+    rgb = np.full((*shape, 3), 90, np.uint8)
+    rgb[over | under] = (200, 40, 40)  # one colour: geometry must tell them apart
+    cv2.imwrite(str(tmp_path / "images" / "0.png"), rgb[..., ::-1])
+    images = [{"id": 0, "file_name": "images/0.png", "height": 240, "width": 320}]
+    anns = [
+        {"id": j, "image_id": 0, "category_id": 1, "segmentation": encode_mask(m)}
+        for j, m in enumerate((over, under))
+    ]
+    (tmp_path / "annotations.json").write_text(json.dumps({"images": images, "annotations": anns}))
+    off = bench_grouping(tmp_path, tmp_path / "off", fork_pair_widths=0, min_area=200)
+    on = bench_grouping(tmp_path, tmp_path / "on", min_area=200)  # +geo's default: on
+    assert on["fork_pair_widths"] > 0 and off["fork_pair_widths"] == 0
+    assert on["f1"] == 1.0 and on["inst_miou"] > 0.85 and on["fragmented"] == 0
+    assert off["inst_miou"] < on["inst_miou"] - 0.2
+    with pytest.raises(SpecError, match="fork-pair-widths"):
+        bench_grouping(tmp_path, tmp_path / "bad", fork_pair_widths=-1)

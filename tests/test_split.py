@@ -10,7 +10,7 @@ from cablesort.errors import SpecError
 from cablesort.perception.instance import Instance
 from cablesort.perception.metrics import score_image
 from cablesort.perception.segmenter import PostFilterCfg, postfilter
-from cablesort.structure.split import split_at_junctions
+from cablesort.structure.split import SplitCfg, split_at_junctions
 
 H, W = 240, 320
 
@@ -225,3 +225,33 @@ def test_bridge_seeds_match_lines_drawn_on_the_whole_crop():
     lut = np.zeros(int(near.max()) + 1, np.int32)
     lut[near[seeds > 0]] = seeds[seeds > 0]
     assert np.array_equal(_nearest_cable(branches, roots, bridges, cables), lut[near])
+
+
+@pytest.mark.parametrize("angle", [16, 20, 25])
+def test_shallow_crossing_pairs_across_its_two_forks(angle):
+    # At a small angle the skeleton of the overlap is a short branch with a fork at each end:
+    # each fork on its own pairs the branch with one arm, and one cable ends there.
+    a = line_mask((20, 120), (300, 120))
+    t = np.deg2rad(angle)
+    d = 150 * np.array([np.cos(t), np.sin(t)])
+    b = line_mask(
+        tuple(np.rint((160, 120) - d).astype(int)), tuple(np.rint((160, 120) + d).astype(int))
+    )
+    truth = [a & ~b, b & ~a]
+    forks = split_at_junctions(a | b, SplitCfg(fork_pair_widths=0))
+    assert len(forks) != 2 or min(score_image(forks, truth).matched_ious) < 0.6
+    parts = split_at_junctions(a | b, SplitCfg(fork_pair_widths=4))
+    assert len(parts) == 2
+    check_partition(parts, a | b)
+    assert min(score_image(parts, truth).matched_ious) > 0.85
+
+
+@pytest.mark.parametrize("spread", [15, 20])
+def test_cable_crossing_itself_at_a_small_angle_stays_whole(spread):
+    u = np.linspace(-1.6, 1.6, 800)  # an alpha loop whose crossing is 19 and 25 deg
+    loop = curve_mask(np.c_[160 + 90 * (u**2 - 1), 120 + spread * u * (u**2 - 1)], 7)
+    assert len(split_at_junctions(loop, SplitCfg(fork_pair_widths=0))) == 2  # cut at it
+    (part,) = split_at_junctions(loop, SplitCfg(fork_pair_widths=4))
+    assert np.array_equal(part, loop)
+    x = line_mask((20, 120), (300, 120)) | line_mask((160, 10), (160, 230))  # a right-angle X
+    assert len(split_at_junctions(x, SplitCfg(fork_pair_widths=4))) == 2  # forks only

@@ -10,7 +10,7 @@ _os.environ.setdefault("MUJOCO_GL", "egl")
 from cablesort.errors import CableSortError, OutputError, SimulationUnstable, SpecError
 from cablesort.sim import CameraSpec, SceneCfg, SceneSpec, World, sample_scene
 
-__version__ = "0.25.0"
+__version__ = "0.26.0"
 
 __all__ = [
     "CableSortError",

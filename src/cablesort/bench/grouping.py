@@ -62,6 +62,7 @@ def bench_grouping(
     min_area: int = 800,
     colour: bool = True,
     pair_model: str = "default",
+    fork_pair_widths: float | None = None,
 ) -> dict[str, Any]:
     """Score the geometric chains of each image's true foreground; writes
     ``DIR/grouping.summary.json`` and returns it.
@@ -75,22 +76,36 @@ def bench_grouping(
             (the images are then not read).
         pair_model: With colour, the pairing: ``"default"`` (the shipped model), a model file
             (``cablesort pairing``), or ``"rule"`` (the hand rule with its colour check).
+        fork_pair_widths: Join two forks joined by a branch of at most this many widths into
+            one shallow crossing (:attr:`cablesort.structure.split.SplitCfg.fork_pair_widths`);
+            None: ``+geo``'s setting
+            (:data:`cablesort.structure.continuation.GEO_SPLIT`), 0: off.
 
     Raises:
-        SpecError: no images in ``data``.
+        SpecError: no images in ``data``, or a negative ``fork_pair_widths``.
     """
+    from dataclasses import replace
+
     from cablesort.dataset.reader import load_coco_dir
     from cablesort.io import read_rgb
     from cablesort.perception.instance import instances_from_coco
     from cablesort.perception.metrics import aggregate, score_image
-    from cablesort.structure.continuation import ContinuationCfg, geometric_chains
-    from cablesort.structure.split import SplitCfg
+    from cablesort.structure.continuation import GEO_SPLIT, ContinuationCfg, geometric_chains
 
     items = load_coco_dir(data)[:limit]
     if not items:
         raise SpecError("--data", f"no images in {data}")
     root = ensure_writable_dir(out)
-    cfg = ContinuationCfg(split=SplitCfg(pair_model=None if pair_model == "rule" else pair_model))
+    if fork_pair_widths is None:
+        fork_pair_widths = GEO_SPLIT.fork_pair_widths
+    if fork_pair_widths < 0:
+        raise SpecError("--fork-pair-widths", f"must be 0 (off) or more, got {fork_pair_widths}")
+    split = replace(
+        GEO_SPLIT,
+        pair_model=None if pair_model == "rule" else pair_model,
+        fork_pair_widths=fork_pair_widths,
+    )
+    cfg = ContinuationCfg(split=split)
     scores, failed, times = [], [], []
     joins = frags = n_chains = 0
     for path, anns, _ in items:
@@ -125,6 +140,7 @@ def bench_grouping(
         "min_area": min_area,
         "colour": colour,
         "pair_model": pair_model if colour else None,
+        "fork_pair_widths": fork_pair_widths,
         "failed": failed,
         "hardware": hardware(),
         "environment": environment(),

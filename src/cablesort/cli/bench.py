@@ -110,6 +110,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="with the image: the shipped learned pairing (default), a model file of yours "
         "(cablesort pairing), or 'rule' (the hand rule with its colour check)",
     )
+    gr.add_argument(
+        "--fork-pair-widths",
+        type=float,
+        default=None,
+        help="two forks joined by a branch of at most this many widths are one shallow "
+        "crossing (default: +geo's setting; 0: off)",
+    )
     add_out(gr, "out/bench")
     gr.set_defaults(func=_grouping)
 
@@ -365,7 +372,12 @@ def _grouping(a: argparse.Namespace) -> None:
     from cablesort.bench.grouping import bench_grouping, format_grouping
 
     summary = bench_grouping(
-        a.data, a.out, limit=a.limit, colour=not a.geometry_only, pair_model=a.pair_model
+        a.data,
+        a.out,
+        limit=a.limit,
+        colour=not a.geometry_only,
+        pair_model=a.pair_model,
+        fork_pair_widths=a.fork_pair_widths,
     )
     print(format_grouping(summary))
     print(f"-> {a.out}/grouping.summary.json")

@@ -407,9 +407,10 @@ def get_segmenter(
     limit_blas_threads()  # no spinning BLAS workers beside the network's threads
     cont = None
     if pair_model is not None:
-        from cablesort.structure.continuation import ContinuationCfg
+        from dataclasses import replace
+
+        from cablesort.structure.continuation import GEO_SPLIT, ContinuationCfg
         from cablesort.structure.pairing import load_pair_model
-        from cablesort.structure.split import SplitCfg
 
         if not {"geo", "chains"} & set(suffixes):
             raise SpecError(
@@ -418,7 +419,7 @@ def get_segmenter(
         if pair_model != "rule":
             load_pair_model(pair_model)  # a clear error now, not at the first image
         cont = ContinuationCfg(
-            split=SplitCfg(pair_model=None if pair_model == "rule" else pair_model)
+            split=replace(GEO_SPLIT, pair_model=None if pair_model == "rule" else pair_model)
         )
     seg = _REGISTRY[base](Path(checkpoint) if checkpoint else None)
     for suffix in suffixes:

@@ -26,6 +26,7 @@ from cablesort.structure.centerline import half_thickness
 from cablesort.structure.split import SplitCfg, split_at_junctions
 
 __all__ = [
+    "GEO_SPLIT",
     "ContinuationCfg",
     "absorb_slivers",
     "chain_colour",
@@ -33,6 +34,12 @@ __all__ = [
     "image_lab",
     "merge_along_chains",
 ]
+
+
+GEO_SPLIT = SplitCfg(fork_pair_widths=8.0)
+"""The junction split ``+geo`` pairs arms with: the shipped learned pairing, and two forks joined
+by up to 8 widths of skeleton read as one shallow crossing (chosen on the true masks of
+training-range images: ``results/fork-pairs/``)."""
 
 
 @dataclass(frozen=True)
@@ -46,7 +53,7 @@ class ContinuationCfg:
             for graphic arts, 2 for textiles, where shading varies a colour's lightness more
             than its hue).
         min_area: Foreground pieces smaller than this (px) are left as they are.
-        split: The junction pairing's settings.
+        split: The junction pairing's settings (:data:`GEO_SPLIT`).
         sliver_contact: An instance is a sliver of a neighbour when at least this share of
             its pixels lies within ``sliver_reach`` px of the neighbour ...
         sliver_thin: ... and its thickness (90th percentile of its own distance transform)
@@ -89,7 +96,7 @@ class ContinuationCfg:
     max_colour_dist: float = 30.0
     lightness_weight: float = 2.0
     min_area: int = 800
-    split: SplitCfg = SplitCfg()
+    split: SplitCfg = GEO_SPLIT
     sliver_contact: float = 0.5
     sliver_thin: float = 0.6
     sliver_reach: float = 3.0

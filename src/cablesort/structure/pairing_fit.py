@@ -50,7 +50,7 @@ def samples_from_dataset(
             continue
         rgb = read_rgb(path)
         colour = chain_colour(rgb, lightness_weight)
-        x, y = junction_pair_samples(masks, colour)
+        x, y = junction_pair_samples(masks, colour, ContinuationCfg().split)  # +geo's junctions
         xs.append(x)
         ys.append(y)
     x = np.concatenate(xs) if xs else np.zeros((0, len(FEATURES)))

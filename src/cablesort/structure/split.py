@@ -74,6 +74,13 @@ class SplitCfg:
             (:mod:`cablesort.structure.pairing`): the shipped model (``"default"``,
             ``cablesort/models/pairing.json``), a model file of your own (``cablesort
             pairing``), or None for the rule above. Without an image the rule decides.
+        fork_pair_widths: Two forks (junctions of three arms) joined by a skeleton branch of
+            at most this many mask widths, whose other arms on each side continue that branch
+            within ``max_bend_deg``, are one shallow crossing (two cables, or one cable and
+            its own loop, crossing at a small angle: the skeleton of their overlap is a short
+            branch with a fork at each end): the two discs and the branch become one junction
+            region with four arms, which pair across it. 0: off (each fork pairs on its own,
+            and one of the two cables ends there).
     """
 
     max_bend_deg: float = 50.0
@@ -83,6 +90,7 @@ class SplitCfg:
     join_loops: bool = True
     max_colour_dist: float = 30.0
     pair_model: str | None = "default"
+    fork_pair_widths: float = 0.0
 
 
 def _label8(img: np.ndarray) -> tuple[np.ndarray, int]:
@@ -235,8 +243,65 @@ def _graph(mask: np.ndarray, cfg: SplitCfg) -> tuple | None:
     branches, n = _label8(skel & ~inside)
     if n < 2:
         return None
-    tips = np.bincount(branches[skeleton_ends(skel) & (branches > 0)], minlength=n + 1)
+    ends = skeleton_ends(skel)
+    tips = np.bincount(branches[ends & (branches > 0)], minlength=n + 1)
+    if cfg.fork_pair_widths > 0 and _join_fork_pairs(branches, inside, tips, width, cfg):
+        branches, n = _label8(skel & ~inside)
+        tips = np.bincount(branches[ends & (branches > 0)], minlength=n + 1)
     return (r0, r1, c0, c1), crop, width, radius, inside, branches, tips, dist
+
+
+def _join_fork_pairs(
+    branches: np.ndarray, inside: np.ndarray, tips: np.ndarray, width: float, cfg: SplitCfg
+) -> bool:
+    """Join each pair of forks that is one shallow crossing (``cfg.fork_pair_widths``) into
+    one junction region, in place: the branch between them, widened by a pixel, is added to
+    ``inside``. Returns whether any pair was joined.
+
+    Args:
+        branches: (h, w) int branch labels 1..n (the skeleton minus ``inside``).
+        inside: (h, w) bool junction discs; changed in place.
+        tips: (n + 1,) free skeleton ends per branch label.
+        width: Mask width, px.
+        cfg: Settings (``fork_pair_widths``, ``max_bend_deg``).
+    """
+    regions, n_regions = _label8(inside)
+    if n_regions < 2:
+        return False
+    length = np.bincount(branches.ravel(), minlength=len(tips))
+    short = (tips == 0) & (length <= cfg.fork_pair_widths * max(width, 2.0))
+    short[0] = False
+    if not short.any():
+        return False
+    reach = _arm_reach(width)
+    boxes = pixels.label_boxes(regions, np.arange(1, n_regions + 1))
+    forks: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}
+    for g in range(1, n_regions + 1):
+        ys, xs = boxes[g]
+        arms = _arms_in_box(branches, regions, g, (ys.start, ys.stop, xs.start, xs.stop), reach)
+        if len(arms) == 3:
+            forks[g] = arms
+    cos_max = -np.cos(np.deg2rad(cfg.max_bend_deg))
+    joined = np.zeros(len(tips), bool)
+    at: dict[int, list[int]] = {}  # short branch -> the forks it is an arm of, once each
+    for g, arms in forks.items():
+        labels = [a[0] for a in arms]
+        for b in labels:
+            if short[b] and labels.count(b) == 1:
+                at.setdefault(b, []).append(g)
+    for b, gs in at.items():
+        if len(gs) != 2:
+            continue
+        straight = True
+        for g in gs:  # the fork's other two arms go on from the branch, bending little
+            t = next(a[2] for a in forks[g] if a[0] == b)
+            straight &= all(float(a[2] @ t) < cos_max for a in forks[g] if a[0] != b)
+        joined[b] = straight
+    if not joined.any():
+        return False
+    band = cv2.dilate(joined[branches].astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    inside |= band
+    return True
 
 
 def junction_pair_samples(
