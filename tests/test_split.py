@@ -27,6 +27,17 @@ def curve_mask(pts: np.ndarray, width=9, shape=(H, W)) -> np.ndarray:
     return m.astype(bool)
 
 
+def two_cables_at(angle: float) -> tuple[np.ndarray, np.ndarray]:
+    """A horizontal cable and one crossing it at ``angle`` degrees in the middle."""
+    a = line_mask((20, 120), (300, 120))
+    t = np.deg2rad(angle)
+    d = 150 * np.array([np.cos(t), np.sin(t)])
+    b = line_mask(
+        tuple(np.rint((160, 120) - d).astype(int)), tuple(np.rint((160, 120) + d).astype(int))
+    )
+    return a, b
+
+
 def check_partition(parts: list[np.ndarray], mask: np.ndarray) -> None:
     total = np.sum([p.astype(int) for p in parts], axis=0)
     assert total.max() == 1 and np.array_equal(total > 0, mask)  # disjoint, cover the mask
@@ -34,12 +45,7 @@ def check_partition(parts: list[np.ndarray], mask: np.ndarray) -> None:
 
 @pytest.mark.parametrize("angle", [90, 50, 30])
 def test_x_of_two_cables_is_split_into_both(angle):
-    a = line_mask((20, 120), (300, 120))
-    t = np.deg2rad(angle)
-    d = 150 * np.array([np.cos(t), np.sin(t)])
-    b = line_mask(
-        tuple(np.rint((160, 120) - d).astype(int)), tuple(np.rint((160, 120) + d).astype(int))
-    )
+    a, b = two_cables_at(angle)
     parts = split_at_junctions(a | b)
     assert len(parts) == 2
     check_partition(parts, a | b)
@@ -231,12 +237,7 @@ def test_bridge_seeds_match_lines_drawn_on_the_whole_crop():
 def test_shallow_crossing_pairs_across_its_two_forks(angle):
     # At a small angle the skeleton of the overlap is a short branch with a fork at each end:
     # each fork on its own pairs the branch with one arm, and one cable ends there.
-    a = line_mask((20, 120), (300, 120))
-    t = np.deg2rad(angle)
-    d = 150 * np.array([np.cos(t), np.sin(t)])
-    b = line_mask(
-        tuple(np.rint((160, 120) - d).astype(int)), tuple(np.rint((160, 120) + d).astype(int))
-    )
+    a, b = two_cables_at(angle)
     truth = [a & ~b, b & ~a]
     forks = split_at_junctions(a | b, SplitCfg(fork_pair_widths=0))
     assert len(forks) != 2 or min(score_image(forks, truth).matched_ious) < 0.6
