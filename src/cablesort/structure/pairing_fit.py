@@ -30,7 +30,7 @@ def samples_from_dataset(
     from cablesort.errors import SpecError
     from cablesort.io import read_rgb
     from cablesort.perception.instance import instances_from_coco
-    from cablesort.structure.continuation import ContinuationCfg, chain_colour
+    from cablesort.structure.continuation import GEO_SPLIT, ContinuationCfg, chain_colour
     from cablesort.structure.split import junction_pair_samples
 
     items = load_coco_dir(data)[:limit]
@@ -50,7 +50,7 @@ def samples_from_dataset(
             continue
         rgb = read_rgb(path)
         colour = chain_colour(rgb, lightness_weight)
-        x, y = junction_pair_samples(masks, colour, ContinuationCfg().split)  # +geo's junctions
+        x, y = junction_pair_samples(masks, colour, GEO_SPLIT)  # at +geo's junctions
         xs.append(x)
         ys.append(y)
     x = np.concatenate(xs) if xs else np.zeros((0, len(FEATURES)))
